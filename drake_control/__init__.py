@@ -1,0 +1,88 @@
+"""drake_control: the classic robot control laws of the chapter "Robot control" as Drake systems.
+
+Joint space (7.1), task space (7.2) and contact-force control (7.3), each law a
+``LeafSystem`` that takes the controller's own model of the robot; scenarios
+wire them to a discrete MultibodyPlant whose arm touches a compliant wall.
+"""
+
+from drake_control.force_control import ForceAdmittance, ParallelComposition, WristForceSensor
+from drake_control.gains import joint_gains, task_gains, unit_gains
+from drake_control.joint_control import (
+    JointInverseDynamicsController,
+    JointPdController,
+    JointPdGravityController,
+)
+from drake_control.kinematics import AXES, AngleSingularityError, TaskSpace
+from drake_control.models import (
+    ROBOTS,
+    WallConfig,
+    add_robot,
+    add_wall,
+    make_controller_model,
+)
+from drake_control.references import (
+    Circle,
+    Hold,
+    PointToPoint,
+    Sequence,
+    TaskPath,
+    TaskTrajectorySource,
+    joint_trajectory,
+)
+from drake_control.results import Result
+from drake_control.scenario import (
+    Scenario,
+    ScenarioConfig,
+    SimulationDiverged,
+    build_scenario,
+    load_scenario,
+    load_scenario_file,
+    scenario_names,
+    simulate,
+)
+from drake_control.task_control import (
+    InverseJacobianController,
+    TaskInverseDynamicsController,
+    TaskPdGravityController,
+    TransposedJacobianController,
+)
+
+__all__ = [
+    "AXES",
+    "ROBOTS",
+    "AngleSingularityError",
+    "Circle",
+    "ForceAdmittance",
+    "Hold",
+    "InverseJacobianController",
+    "JointInverseDynamicsController",
+    "JointPdController",
+    "JointPdGravityController",
+    "ParallelComposition",
+    "PointToPoint",
+    "Result",
+    "Scenario",
+    "ScenarioConfig",
+    "Sequence",
+    "SimulationDiverged",
+    "TaskInverseDynamicsController",
+    "TaskPath",
+    "TaskPdGravityController",
+    "TaskSpace",
+    "TaskTrajectorySource",
+    "TransposedJacobianController",
+    "WallConfig",
+    "WristForceSensor",
+    "add_robot",
+    "add_wall",
+    "build_scenario",
+    "joint_gains",
+    "joint_trajectory",
+    "load_scenario",
+    "load_scenario_file",
+    "make_controller_model",
+    "scenario_names",
+    "simulate",
+    "task_gains",
+    "unit_gains",
+]

@@ -1,0 +1,124 @@
+"""What every controller of the library shares: gains, ports, the hatted model."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import MultibodyForces
+from pydrake.systems.framework import BasicVector, Context, InputPort, LeafSystem
+
+
+def as_gain(name: str, value, size: int) -> np.ndarray:
+    """Returns `value` (a scalar or `size` numbers) as a vector of `size` gains.
+
+    Raises ValueError, naming `name`, for a wrong size, a negative or a
+    non-finite entry.
+    """
+    gain = np.array(value, dtype=float).reshape(-1)
+    if gain.size == 1:
+        gain = np.full(size, gain[0])
+    if gain.shape != (size,):
+        raise ValueError(
+            f"{name} must be a scalar or {size} numbers, got {np.asarray(value).size}: {value!r}"
+        )
+    if not np.all(np.isfinite(gain)):
+        raise ValueError(f"{name} must be finite, got {gain.tolist()}")
+    if np.any(gain < 0):
+        raise ValueError(f"{name} must be >= 0, got {gain.tolist()}")
+    return gain
+
+
+def check_positive(name: str, value, size: int) -> np.ndarray:
+    """Like `as_gain`, but every entry must be > 0."""
+    vector = as_gain(name, value, size)
+    if np.any(vector <= 0):
+        raise ValueError(f"{name} must be > 0, got {vector.tolist()}")
+    return vector
+
+
+def eval_finite(system: LeafSystem, port: InputPort, context: Context) -> np.ndarray:
+    """Evaluates `port`; raises ValueError naming the system and the port if not finite."""
+    value = port.Eval(context)
+    if not np.all(np.isfinite(value)):
+        raise ValueError(
+            f"{system.get_name()}: input port '{port.get_name()}' is not finite: "
+            f"{np.asarray(value).tolist()}"
+        )
+    return value
+
+
+class ModelBasedController(LeafSystem):
+    """Base of the library's controllers: a model, its state input, the actuation output.
+
+    It declares the input ``estimated_state`` ([q; v], 2n) and the output
+    ``actuation`` (n), holds the controller's own model of the robot (the
+    chapter's hatted model) with one scratch context, and checks that every
+    input is finite. Subclasses declare their other inputs and implement
+    ``_calc_actuation(context) -> u``.
+    """
+
+    def __init__(self, model: MultibodyPlant):
+        super().__init__()
+        if not isinstance(model, MultibodyPlant) or not model.is_finalized():
+            raise ValueError(
+                f"{type(self).__name__} needs a finalized MultibodyPlant as its model "
+                f"(see make_controller_model), got {model!r}"
+            )
+        if model.num_positions() != model.num_velocities():
+            raise ValueError(f"{type(self).__name__} needs a model with q' = v (no quaternions)")
+        B = model.MakeActuationMatrix()
+        if B.shape[1] != model.num_velocities() or not np.array_equal(B @ B.T, np.eye(B.shape[0])):
+            raise ValueError(
+                f"{type(self).__name__} needs a fully actuated model (one actuator per joint)"
+            )
+        self._model = model
+        self._model_context = model.CreateDefaultContext()
+        self._forces = MultibodyForces(model)
+        self._actuation_from_generalized = B.T
+        n = model.num_velocities()
+        self._n = n
+        self._estimated_state = self.DeclareVectorInputPort("estimated_state", 2 * n)
+        self._actuation = self.DeclareVectorOutputPort(
+            "actuation", model.num_actuators(), self._CalcActuation
+        )
+
+    @property
+    def model(self) -> MultibodyPlant:
+        """The controller's own model of the robot."""
+        return self._model
+
+    def get_input_port_estimated_state(self) -> InputPort:
+        return self._estimated_state
+
+    def get_output_port_actuation(self):
+        return self._actuation
+
+    def _eval(self, port: InputPort, context: Context) -> np.ndarray:
+        return eval_finite(self, port, context)
+
+    def _eval_state(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
+        """Returns (q, v) from ``estimated_state`` and loads them into the model context."""
+        x = self._eval(self._estimated_state, context)
+        self._model.SetPositionsAndVelocities(self._model_context, x)
+        return x[: self._n], x[self._n :]
+
+    def _gravity(self) -> np.ndarray:
+        """Returns g^(q) = -tau_g(q) at the model context."""
+        return -self._model.CalcGravityGeneralizedForces(self._model_context)
+
+    def _inverse_dynamics(self, vdot: np.ndarray) -> np.ndarray:
+        """Returns B^(q) vdot + n^(q, v) at the model context (eqs. 7.13, 7.14).
+
+        n^ holds Coriolis and centripetal terms, joint viscous friction and
+        gravity: what CalcForceElementsContribution and CalcInverseDynamics
+        give together.
+        """
+        self._model.CalcForceElementsContribution(self._model_context, self._forces)
+        return self._model.CalcInverseDynamics(self._model_context, vdot, self._forces)
+
+    def _CalcActuation(self, context: Context, output: BasicVector):
+        tau = self._calc_actuation(context)
+        output.SetFromVector(self._actuation_from_generalized @ tau)
+
+    def _calc_actuation(self, context: Context) -> np.ndarray:
+        raise NotImplementedError

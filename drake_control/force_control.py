@@ -1,0 +1,384 @@
+"""Contact-force control, chapter section 7.3: the wrist sensor, the admittance, 7.50.
+
+Sign convention: a task force f is what the tool exerts on the environment
+(pushing into the wall gives +x), dual to the pose x (see `TaskSpace.task_force`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
+
+from drake_control.controller_base import as_gain, check_positive, eval_finite
+from drake_control.kinematics import TaskSpace
+from drake_control.models import SENSOR_JOINT
+
+
+class WristForceSensor(LeafSystem):
+    """A six-axis force/torque sensor in the wrist weld ``ft_sensor``.
+
+    It reads the weld's reaction force from the simulated plant (the force of
+    the flange on the tool, in the joint frame), expresses it in world,
+    adds the tool's weight back (the tool is at rest or slow, so its inertia
+    is neglected), shifts it to ``tool_tip`` and outputs the wrench the tool
+    exerts on the environment as the task force f dual to x (m).
+    ``ContactResults`` are never read: this is a sensor model.
+
+    On a discrete plant the reaction-force port is sampled: it reports the
+    forces of the previous step, so the reading is one step old (which also
+    means no algebraic loop through the controller).
+
+    Optional first-order low-pass (time constant `filter_time_constant`) and
+    zero-mean Gaussian noise (`noise_stddev` per axis, drawn from `seed` and
+    the step index, so runs repeat exactly) make the output a discrete state
+    sampled every `period`.
+
+    .. pydrake_system::
+
+        name: WristForceSensor
+        input_ports:
+        - reaction_forces
+        - estimated_state
+        output_ports:
+        - measured_force
+        - wrench
+
+    ``wrench`` is [torque; force] in world at the tool tip [N m, N] (unfiltered).
+
+    Args:
+        plant: the simulated plant (finalized), to find the weld's index.
+        task: the TaskSpace of the controller's model (kinematics, tool mass).
+        robot_instance: the robot's model instance in `plant` (if several).
+        period: sampling period [s] of the filter and noise (default: the
+            plant's time step).
+        filter_time_constant: low-pass time constant [s] (0: none).
+        noise_stddev: noise standard deviation [N, N m] (0: none).
+        seed: the noise seed.
+    """
+
+    def __init__(
+        self,
+        plant: MultibodyPlant,
+        task: TaskSpace,
+        *,
+        robot_instance: ModelInstanceIndex | None = None,
+        period: float | None = None,
+        filter_time_constant: float = 0.0,
+        noise_stddev: float = 0.0,
+        seed: int = 0,
+    ):
+        super().__init__()
+        self.task = task
+        model = task.model
+        args = (SENSOR_JOINT,) if robot_instance is None else (SENSOR_JOINT, robot_instance)
+        self._joint_index = int(plant.GetJointByName(*args).index())
+        sensor_joint = model.GetJointByName(SENSOR_JOINT)
+        self._sensor_frame = sensor_joint.frame_on_child()
+        tool = sensor_joint.child_body()
+        self._tool_frame = tool.body_frame()
+        self._tip_frame = model.GetFrameByName(task.frame_name)
+        tool_inertia = tool.default_spatial_inertia()
+        self._tool_mass = tool_inertia.get_mass()
+        self._p_ToolCm = tool_inertia.get_com()
+        self._gravity_W = model.gravity_field().gravity_vector()
+        self._model_context = model.CreateDefaultContext()
+        self._n = model.num_velocities()
+        m = task.num_axes
+
+        self._reaction_forces = self.DeclareAbstractInputPort(
+            "reaction_forces", plant.get_reaction_forces_output_port().Allocate()
+        )
+        self._estimated_state = self.DeclareVectorInputPort("estimated_state", 2 * self._n)
+
+        self.filter_time_constant = float(as_gain("filter_time_constant", filter_time_constant, 1)[0])
+        self.noise_stddev = float(as_gain("noise_stddev", noise_stddev, 1)[0])
+        self.seed = int(seed)
+        self.period = float(check_positive("period", plant.time_step() if period is None else period, 1)[0])
+        self._sampled = self.filter_time_constant > 0 or self.noise_stddev > 0
+        if self._sampled:
+            self._alpha = (
+                -np.expm1(-self.period / self.filter_time_constant)
+                if self.filter_time_constant > 0
+                else 1.0
+            )
+            self._state = self.DeclareDiscreteState(m)
+            self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._UpdateReading)
+            self._measured_force = self.DeclareStateOutputPort("measured_force", self._state)
+        else:
+            self._measured_force = self.DeclareVectorOutputPort(
+                "measured_force", m, self._CalcMeasuredForce
+            )
+        self._wrench = self.DeclareVectorOutputPort("wrench", 6, self._CalcWrench)
+
+    def get_input_port_reaction_forces(self):
+        return self._reaction_forces
+
+    def get_input_port_estimated_state(self):
+        return self._estimated_state
+
+    def get_output_port_measured_force(self):
+        return self._measured_force
+
+    def get_output_port_wrench(self):
+        return self._wrench
+
+    def _environment_wrench(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
+        """Returns (torque_W, force_W) that the tool exerts on the environment, at the tip."""
+        x = eval_finite(self, self._estimated_state, context)
+        model_context = self._model_context
+        self.task.model.SetPositionsAndVelocities(model_context, x)
+        F_CJc_Jc = self._reaction_forces.Eval(context)[self._joint_index]
+        X_WJc = self._sensor_frame.CalcPoseInWorld(model_context)
+        X_WTool = self._tool_frame.CalcPoseInWorld(model_context)
+        p_WTip = self._tip_frame.CalcPoseInWorld(model_context).translation()
+        R_WJc = X_WJc.rotation().matrix()
+        force_W = R_WJc @ F_CJc_Jc.translational()
+        torque_W = R_WJc @ F_CJc_Jc.rotational()
+        weight_W = self._tool_mass * self._gravity_W
+        p_TipJc_W = X_WJc.translation() - p_WTip
+        p_TipCm_W = X_WTool @ self._p_ToolCm - p_WTip
+        torque_W = torque_W + np.cross(p_TipJc_W, force_W) + np.cross(p_TipCm_W, weight_W)
+        return torque_W, force_W + weight_W
+
+    def _raw_reading(self, context: Context) -> np.ndarray:
+        torque_W, force_W = self._environment_wrench(context)
+        return self.task.task_force(self._model_context, force_W, torque_W)
+
+    def _CalcMeasuredForce(self, context: Context, output: BasicVector):
+        output.SetFromVector(self._raw_reading(context))
+
+    def _CalcWrench(self, context: Context, output: BasicVector):
+        torque_W, force_W = self._environment_wrench(context)
+        output.SetFromVector(np.concatenate([torque_W, force_W]))
+
+    def _UpdateReading(self, context: Context, discrete_state):
+        reading = self._raw_reading(context)
+        if self.noise_stddev > 0:
+            step = int(round(context.get_time() / self.period))
+            rng = np.random.default_rng((self.seed, step))
+            reading = reading + rng.normal(0.0, self.noise_stddev, reading.size)
+        previous = context.get_discrete_state(0).get_value()
+        discrete_state.set_value(0, previous + self._alpha * (reading - previous))
+
+
+class ForceAdmittance(LeafSystem):
+    """The force error drives a virtual mass-damper, eqs. 7.47-7.49.
+
+    ``f~ = f_r - f`` and ``B_c x''_c + F_c x'_c = f~``: the outputs are the
+    virtual object's pose x_c, velocity x'_c and acceleration x''_c, the
+    references of the task controller (eq. 7.51) or their force part (7.50).
+    Only the axes in `selection` are force-controlled; the others keep
+    x_c at its initial value.
+
+    The state [x_c; x'_c] lives in the Context. With `period` > 0 it is a
+    discrete state advanced every period by the exact solution of the
+    mass-damper for a force error held over the period (one evaluation of
+    the force path per step); with `period` = 0 it is a continuous state
+    integrated by the simulator.
+
+    .. pydrake_system::
+
+        name: ForceAdmittance
+        input_ports:
+        - desired_force
+        - measured_force
+        output_ports:
+        - pose
+        - velocity
+        - acceleration
+
+    Args:
+        num_axes: m, the size of the task vectors.
+        mass: B_c [kg, kg m^2] per axis, > 0 (scalar or m numbers).
+        damping: F_c [N s/m, N m s/rad] per axis, >= 0.
+        selection: m booleans, True where force is controlled (default: all).
+        initial_pose: x_c at t = 0 (default: zeros, for 7.50).
+        period: update period [s] of the discrete state, or 0 for continuous.
+    """
+
+    def __init__(
+        self,
+        num_axes: int,
+        mass,
+        damping,
+        *,
+        selection: Sequence[bool] | None = None,
+        initial_pose=None,
+        period: float = 1e-3,
+    ):
+        super().__init__()
+        m = int(num_axes)
+        if m < 1:
+            raise ValueError(f"num_axes must be >= 1, got {num_axes}")
+        self.num_axes = m
+        self.mass = check_positive("mass", mass, m)
+        self.damping = as_gain("damping", damping, m)
+        selection = np.ones(m, bool) if selection is None else np.asarray(selection, bool).reshape(-1)
+        if selection.shape != (m,):
+            raise ValueError(f"selection must have {m} booleans, got {selection.size}")
+        self.selection = selection
+        initial_pose = np.zeros(m) if initial_pose is None else np.asarray(initial_pose, float)
+        if initial_pose.shape != (m,) or not np.all(np.isfinite(initial_pose)):
+            raise ValueError(f"initial_pose must be {m} finite numbers, got {initial_pose}")
+        self.period = float(as_gain("period", period, 1)[0])
+        initial_state = np.concatenate([initial_pose, np.zeros(m)])
+
+        self._desired_force = self.DeclareVectorInputPort("desired_force", m)
+        self._measured_force = self.DeclareVectorInputPort("measured_force", m)
+        if self.period > 0:
+            self._state = self.DeclareDiscreteState(initial_state)
+            self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._UpdateState)
+            decay = self.damping / self.mass * self.period
+            self._decay = np.exp(-decay)
+            # (1 - e^-a h) / a, with its limit h where F_c = 0.
+            with np.errstate(divide="ignore", invalid="ignore"):
+                self._gain = np.where(
+                    self.damping > 0,
+                    -np.expm1(-decay) * self.mass / np.where(self.damping > 0, self.damping, 1.0),
+                    self.period,
+                )
+            self._get_state = lambda context: context.get_discrete_state(0).get_value()
+        else:
+            self._state = self.DeclareContinuousState(BasicVector(initial_state), m, m, 0)
+            self._get_state = lambda context: context.get_continuous_state_vector().CopyToVector()
+        self._pose = self.DeclareVectorOutputPort("pose", m, self._CalcPose)
+        self._velocity = self.DeclareVectorOutputPort("velocity", m, self._CalcVelocity)
+        self._acceleration = self.DeclareVectorOutputPort("acceleration", m, self._CalcAcceleration)
+
+    def get_input_port_desired_force(self):
+        return self._desired_force
+
+    def get_input_port_measured_force(self):
+        return self._measured_force
+
+    def get_output_port_pose(self):
+        return self._pose
+
+    def get_output_port_velocity(self):
+        return self._velocity
+
+    def get_output_port_acceleration(self):
+        return self._acceleration
+
+    def _force_error(self, context: Context) -> np.ndarray:
+        f_r = eval_finite(self, self._desired_force, context)
+        f = eval_finite(self, self._measured_force, context)
+        return np.where(self.selection, f_r - f, 0.0)
+
+    def _acceleration_of(self, context: Context, velocity: np.ndarray) -> np.ndarray:
+        return (self._force_error(context) - self.damping * velocity) / self.mass
+
+    def _UpdateState(self, context: Context, discrete_state):
+        m = self.num_axes
+        state = self._get_state(context)
+        x, v = state[:m], state[m:]
+        f_error = self._force_error(context)
+        # Exact solution of B v' + F v = f~ over one period with f~ held.
+        accel0 = (f_error - self.damping * v) / self.mass
+        dv = accel0 * self._gain
+        with np.errstate(divide="ignore", invalid="ignore"):
+            v_steady = np.where(self.damping > 0, f_error / np.where(self.damping > 0, self.damping, 1.0), 0.0)
+        dx = np.where(
+            self.damping > 0,
+            v_steady * self.period + (v - v_steady) * self._gain,
+            v * self.period + 0.5 * self.period**2 * f_error / self.mass,
+        )
+        discrete_state.set_value(0, np.concatenate([x + dx, v + dv]))
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        m = self.num_axes
+        v = self._get_state(context)[m:]
+        derivatives.get_mutable_vector().SetFromVector(
+            np.concatenate([v, self._acceleration_of(context, v)])
+        )
+
+    def _CalcPose(self, context: Context, output: BasicVector):
+        output.SetFromVector(self._get_state(context)[: self.num_axes])
+
+    def _CalcVelocity(self, context: Context, output: BasicVector):
+        output.SetFromVector(self._get_state(context)[self.num_axes :])
+
+    def _CalcAcceleration(self, context: Context, output: BasicVector):
+        output.SetFromVector(self._acceleration_of(context, self._get_state(context)[self.num_axes :]))
+
+
+class ParallelComposition(LeafSystem):
+    """Sums the pose references and the force-control references, eq. 7.50.
+
+    ``x_r = x_d + x_c``, ``x'_r = x'_d + x'_c``, ``x''_r = x''_d + x''_c``.
+
+    .. pydrake_system::
+
+        name: ParallelComposition
+        input_ports:
+        - desired_pose
+        - desired_velocity
+        - desired_acceleration
+        - force_pose
+        - force_velocity
+        - force_acceleration
+        output_ports:
+        - pose
+        - velocity
+        - acceleration
+
+    Args:
+        num_axes: m, the size of every vector.
+    """
+
+    def __init__(self, num_axes: int):
+        super().__init__()
+        m = int(num_axes)
+        if m < 1:
+            raise ValueError(f"num_axes must be >= 1, got {num_axes}")
+        self.num_axes = m
+        self._inputs = {}
+        for source in ("desired", "force"):
+            for quantity in ("pose", "velocity", "acceleration"):
+                name = f"{source}_{quantity}"
+                self._inputs[name] = self.DeclareVectorInputPort(name, m)
+        self._outputs = {
+            quantity: self.DeclareVectorOutputPort(quantity, m, self._make_sum(quantity))
+            for quantity in ("pose", "velocity", "acceleration")
+        }
+
+    def _make_sum(self, quantity: str):
+        desired, force = self._inputs[f"desired_{quantity}"], self._inputs[f"force_{quantity}"]
+
+        def calc(context: Context, output: BasicVector):
+            output.SetFromVector(
+                eval_finite(self, desired, context) + eval_finite(self, force, context)
+            )
+
+        return calc
+
+    def get_input_port_desired_pose(self):
+        return self._inputs["desired_pose"]
+
+    def get_input_port_desired_velocity(self):
+        return self._inputs["desired_velocity"]
+
+    def get_input_port_desired_acceleration(self):
+        return self._inputs["desired_acceleration"]
+
+    def get_input_port_force_pose(self):
+        return self._inputs["force_pose"]
+
+    def get_input_port_force_velocity(self):
+        return self._inputs["force_velocity"]
+
+    def get_input_port_force_acceleration(self):
+        return self._inputs["force_acceleration"]
+
+    def get_output_port_pose(self):
+        return self._outputs["pose"]
+
+    def get_output_port_velocity(self):
+        return self._outputs["velocity"]
+
+    def get_output_port_acceleration(self):
+        return self._outputs["acceleration"]

@@ -1,0 +1,195 @@
+"""The shipped models: where they are, how to add them to a plant.
+
+The robots and the wall live in ``models/`` (a ROS package named
+``drake_control``), so every file is reachable as
+``package://drake_control/<file>`` from a checkout, an editable install and a
+built wheel alike.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex, SpatialInertia, UnitInertia
+
+ROBOTS = ("arm6", "planar2")
+"""The robot names that `add_robot` and `make_controller_model` accept."""
+
+TOOL_FRAME = "tool_tip"
+SENSOR_JOINT = "ft_sensor"
+_DRAKE_NS = "http://drake.mit.edu"
+
+
+def models_dir() -> Path:
+    """Returns the folder that holds ``package.xml`` and the model files.
+
+    A wheel carries it inside the package (``drake_control/models``); a
+    checkout or an editable install has it beside the package.
+    """
+    here = Path(__file__).resolve().parent
+    for candidate in (here / "models", here.parent / "models"):
+        if (candidate / "package.xml").is_file():
+            return candidate
+    raise FileNotFoundError(
+        f"drake_control's models/ folder (with package.xml) was not found "
+        f"beside {here}; reinstall the package."
+    )
+
+
+def make_parser(plant: MultibodyPlant) -> Parser:
+    """Returns a Parser for `plant` that resolves ``package://drake_control``."""
+    parser = Parser(plant)
+    package_map = parser.package_map()
+    if not package_map.Contains("drake_control"):
+        package_map.AddPackageXml(str(models_dir() / "package.xml"))
+    return parser
+
+
+def check_robot(robot: str) -> str:
+    """Returns `robot` if it names a shipped robot, else raises ValueError."""
+    if robot not in ROBOTS:
+        raise ValueError(
+            f"unknown robot {robot!r}; valid robots: {', '.join(ROBOTS)}"
+        )
+    return robot
+
+
+def add_robot(
+    plant: MultibodyPlant, robot: str, X_WB: RigidTransform | None = None
+) -> ModelInstanceIndex:
+    """Adds `robot` ("arm6" or "planar2") to `plant`, base welded to world.
+
+    Args:
+        plant: an unfinalized plant.
+        robot: one of `ROBOTS`.
+        X_WB: pose of the robot's base in world (identity by default).
+
+    Returns:
+        The model instance, named after the robot.
+    """
+    check_robot(robot)
+    (instance,) = make_parser(plant).AddModels(
+        url=f"package://drake_control/{robot}.sdf"
+    )
+    plant.WeldFrames(
+        plant.world_frame(),
+        plant.GetFrameByName("base_link", instance),
+        X_WB if X_WB is not None else RigidTransform(),
+    )
+    return instance
+
+
+def add_payload(plant: MultibodyPlant, instance: ModelInstanceIndex, mass: float):
+    """Welds a point mass of `mass` kg at the robot's ``tool_tip`` frame.
+
+    Does nothing for a zero mass; a negative or non-finite one is an error.
+    """
+    mass = float(mass)
+    if not np.isfinite(mass) or mass < 0:
+        raise ValueError(f"payload_mass must be finite and >= 0 kg, got {mass}")
+    if mass == 0.0:
+        return None
+    body = plant.AddRigidBody(
+        "payload",
+        instance,
+        SpatialInertia(
+            mass=mass, p_PScm_E=np.zeros(3), G_SP_E=UnitInertia(0.0, 0.0, 0.0)
+        ),
+    )
+    plant.WeldFrames(
+        plant.GetFrameByName(TOOL_FRAME, instance), body.body_frame(), RigidTransform()
+    )
+    return body
+
+
+def make_controller_model(robot: str, *, payload_mass: float = 0.0) -> MultibodyPlant:
+    """Returns the controller's own model of `robot` (the chapter's hatted model).
+
+    A finalized, continuous MultibodyPlant of the robot alone, with gravity,
+    joint damping and, if `payload_mass` > 0, a point mass [kg] at
+    ``tool_tip``. It has no scene graph and no wall.
+    """
+    model = MultibodyPlant(time_step=0.0)
+    instance = add_robot(model, robot)
+    add_payload(model, instance, payload_mass)
+    model.Finalize()
+    return model
+
+
+@dataclasses.dataclass
+class WallConfig:
+    """The wall in front of the robot: a compliant hydroelastic box.
+
+    Its contact face is the plane x = `distance` + `offset` in world with
+    inward normal +x. The controllers believe the face is at `distance`;
+    `offset` is the error of that belief (true minus nominal) [m].
+    """
+
+    distance: float = 0.6
+    """Nominal x of the contact face in world [m]."""
+
+    offset: float = 0.0
+    """True minus nominal position of the face [m], unknown to controllers."""
+
+    hydroelastic_modulus: float = 3.0e6
+    """Hydroelastic modulus of the wall [Pa] (a sponge ~1e5, glass ~1e8)."""
+
+    dissipation: float = 5.0
+    """Hunt-Crossley dissipation [s/m]."""
+
+    friction: float = 0.2
+    """Coulomb friction coefficient of the wall's surface (static = dynamic)."""
+
+    def __post_init__(self):
+        for name in ("distance", "offset", "hydroelastic_modulus", "dissipation", "friction"):
+            if not np.isfinite(getattr(self, name)):
+                raise ValueError(f"WallConfig.{name} must be finite, got {getattr(self, name)}")
+        if self.hydroelastic_modulus <= 0:
+            raise ValueError(
+                f"WallConfig.hydroelastic_modulus must be > 0 Pa, got {self.hydroelastic_modulus}"
+            )
+        for name in ("dissipation", "friction"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"WallConfig.{name} must be >= 0, got {getattr(self, name)}")
+
+    @property
+    def surface_x(self) -> float:
+        """True x of the contact face in world [m]."""
+        return self.distance + self.offset
+
+
+def _wall_sdf(wall: WallConfig) -> str:
+    """Returns models/wall.sdf with its contact values replaced by `wall`'s."""
+    ET.register_namespace("drake", _DRAKE_NS)
+    tree = ET.parse(models_dir() / "wall.sdf")
+    values = {
+        "hydroelastic_modulus": wall.hydroelastic_modulus,
+        "hunt_crossley_dissipation": wall.dissipation,
+        "mu_dynamic": wall.friction,
+        "mu_static": wall.friction,
+    }
+    for tag, value in values.items():
+        for element in tree.iter(f"{{{_DRAKE_NS}}}{tag}"):
+            element.text = repr(float(value))
+    return ET.tostring(tree.getroot(), encoding="unicode")
+
+
+def add_wall(plant: MultibodyPlant, wall: WallConfig) -> ModelInstanceIndex:
+    """Adds the wall of `wall` to `plant`, welded so its face is at x = distance + offset.
+
+    Returns:
+        The model instance, named "wall".
+    """
+    (instance,) = make_parser(plant).AddModelsFromString(_wall_sdf(wall), "sdf")
+    plant.WeldFrames(
+        plant.world_frame(),
+        plant.GetFrameByName("wall", instance),
+        RigidTransform([wall.surface_x, 0.0, 0.0]),
+    )
+    return instance

@@ -1,0 +1,205 @@
+"""Reference trajectories: joint waypoints, task-space paths, their source system.
+
+A task path gives the reference pose x_r(t) with its exact first and second
+derivatives (the inputs x_r, x'_r, x''_r of eqs. 7.38-7.40). Paths compose:
+`Sequence` plays segments one after another and holds the last pose.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence as SequenceOf
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.trajectories import PiecewisePolynomial
+
+
+def _vector(name: str, value, size: int | None = None) -> np.ndarray:
+    array = np.array(value, dtype=float).reshape(-1)
+    if size is not None and array.shape != (size,):
+        raise ValueError(f"{name} must have {size} entries, got {array.size}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} must be finite, got {array.tolist()}")
+    return array
+
+
+def _positive(name: str, value: float) -> float:
+    value = float(value)
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be > 0, got {value}")
+    return value
+
+
+def joint_trajectory(waypoints, segment_duration: float, hold: float = 0.0) -> PiecewisePolynomial:
+    """Returns a C2 cubic spline through joint `waypoints`, at rest at both ends.
+
+    Args:
+        waypoints: k configurations (k x n); one configuration gives a constant.
+        segment_duration: time between waypoints [s].
+        hold: time at rest on the first waypoint before the motion starts [s].
+    """
+    points = np.atleast_2d(np.array(waypoints, dtype=float))
+    if not np.all(np.isfinite(points)):
+        raise ValueError("joint waypoints must be finite")
+    if points.shape[0] == 1:
+        return PiecewisePolynomial(points.T)
+    segment_duration = _positive("segment_duration", segment_duration)
+    hold = float(hold)
+    if hold < 0:
+        raise ValueError(f"hold must be >= 0 s, got {hold}")
+    if hold > 0:
+        points = np.vstack([points[:1], points])
+    breaks = np.arange(points.shape[0], dtype=float) * segment_duration
+    if hold > 0:
+        breaks[1:] += hold - segment_duration
+    zero = np.zeros((points.shape[1], 1))
+    return PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+        breaks, points.T, zero, zero
+    )
+
+
+def minimum_jerk(tau: float) -> tuple[float, float, float]:
+    """Returns s, ds/dtau, d2s/dtau2 of 10 tau^3 - 15 tau^4 + 6 tau^5 on [0, 1]."""
+    tau = min(max(tau, 0.0), 1.0)
+    s = tau**3 * (10.0 + tau * (-15.0 + 6.0 * tau))
+    ds = 30.0 * tau**2 * (1.0 - tau) ** 2
+    dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau)
+    return s, ds, dds
+
+
+class TaskPath:
+    """A reference pose x_r(t) (m,) with its exact derivatives over [0, duration]."""
+
+    duration: float = 0.0
+
+    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Returns (x_r, x'_r, x''_r) at time `t` from the path's start."""
+        raise NotImplementedError
+
+    @property
+    def start(self) -> np.ndarray:
+        return self.evaluate(0.0)[0]
+
+    @property
+    def end(self) -> np.ndarray:
+        return self.evaluate(self.duration)[0]
+
+
+class Hold(TaskPath):
+    """Holds pose `x` for `duration` seconds."""
+
+    def __init__(self, x, duration: float = 0.0):
+        self._x = _vector("x", x)
+        self.duration = max(float(duration), 0.0)
+
+    def evaluate(self, t):
+        zero = np.zeros_like(self._x)
+        return self._x.copy(), zero, zero.copy()
+
+
+class PointToPoint(TaskPath):
+    """A straight line from `x0` to `x1` with a minimum-jerk time profile.
+
+    Every component (position and angles alike) moves along the line, at rest
+    at both ends; components equal in `x0` and `x1` are held.
+    """
+
+    def __init__(self, x0, x1, duration: float):
+        self._x0 = _vector("x0", x0)
+        self._delta = _vector("x1", x1, self._x0.size) - self._x0
+        self.duration = _positive("duration", duration)
+
+    def evaluate(self, t):
+        s, ds, dds = minimum_jerk(t / self.duration)
+        T = self.duration
+        return self._x0 + s * self._delta, ds / T * self._delta, dds / T**2 * self._delta
+
+
+class Circle(TaskPath):
+    """`turns` turns of a circle through `x0`, at rest at start and end.
+
+    The circle lies in the plane spanned by the unit directions `u` and `v`
+    (vectors of the task axes, orthogonal), with centre ``x0 - radius u``;
+    other components are held at their values in `x0`. The phase follows a
+    minimum-jerk profile, so the speed peaks mid-way.
+    """
+
+    def __init__(self, x0, radius: float, u, v, duration: float, turns: float = 1.0):
+        self._x0 = _vector("x0", x0)
+        self._u = _vector("u", u, self._x0.size)
+        self._v = _vector("v", v, self._x0.size)
+        if not (np.isclose(self._u @ self._u, 1) and np.isclose(self._v @ self._v, 1)):
+            raise ValueError("circle directions u and v must be unit vectors")
+        if not np.isclose(self._u @ self._v, 0):
+            raise ValueError("circle directions u and v must be orthogonal")
+        self._radius = _positive("radius", radius)
+        self.duration = _positive("duration", duration)
+        self._angle = 2.0 * np.pi * float(turns)
+
+    def evaluate(self, t):
+        s, ds, dds = minimum_jerk(t / self.duration)
+        T, r, u, v = self.duration, self._radius, self._u, self._v
+        a, da, dda = self._angle * s, self._angle * ds / T, self._angle * dds / T**2
+        c, sn = np.cos(a), np.sin(a)
+        x = self._x0 - r * u + r * (c * u + sn * v)
+        xd = r * da * (-sn * u + c * v)
+        xdd = r * dda * (-sn * u + c * v) - r * da**2 * (c * u + sn * v)
+        return x, xd, xdd
+
+
+class Sequence(TaskPath):
+    """Plays `segments` one after another; before 0 and after the end it holds."""
+
+    def __init__(self, segments: SequenceOf[TaskPath]):
+        if not segments:
+            raise ValueError("a Sequence needs at least one segment")
+        self._segments = list(segments)
+        self._starts = np.cumsum([0.0] + [s.duration for s in self._segments])
+        self.duration = float(self._starts[-1])
+
+    def evaluate(self, t):
+        index = int(np.searchsorted(self._starts, t, side="right")) - 1
+        index = min(max(index, 0), len(self._segments) - 1)
+        segment = self._segments[index]
+        local = min(max(t - self._starts[index], 0.0), segment.duration)
+        return segment.evaluate(local)
+
+
+class TaskTrajectorySource(LeafSystem):
+    """Outputs a task path's reference pose, velocity and acceleration at time t.
+
+    .. pydrake_system::
+
+        name: TaskTrajectorySource
+        output_ports:
+        - pose
+        - velocity
+        - acceleration
+
+    Args:
+        path: the TaskPath; t < 0 or t > duration hold its ends.
+    """
+
+    def __init__(self, path: TaskPath):
+        super().__init__()
+        self.path = path
+        m = path.start.size
+        self._pose = self.DeclareVectorOutputPort("pose", m, self._make_calc(0))
+        self._velocity = self.DeclareVectorOutputPort("velocity", m, self._make_calc(1))
+        self._acceleration = self.DeclareVectorOutputPort("acceleration", m, self._make_calc(2))
+
+    def _make_calc(self, order: int):
+        def calc(context: Context, output: BasicVector):
+            t = min(context.get_time(), self.path.duration)
+            output.SetFromVector(self.path.evaluate(t)[order])
+
+        return calc
+
+    def get_output_port_pose(self):
+        return self._pose
+
+    def get_output_port_velocity(self):
+        return self._velocity
+
+    def get_output_port_acceleration(self):
+        return self._acceleration

@@ -1,0 +1,255 @@
+"""What a run leaves: the logged signals as arrays, and metrics computed from them."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.multibody.plant import ContactResults, MultibodyPlant
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
+
+FORCE_TOLERANCE = 0.05
+"""Relative band around the force reference that counts as reached."""
+STEADY_WINDOW = 0.5
+"""Length [s] of the end window over which steady values are averaged."""
+
+
+class ContactForceMonitor(LeafSystem):
+    """Ground truth for logging: the total contact force on the wall, world frame [N].
+
+    Sums the hydroelastic (and point-contact fallback) forces of
+    ``ContactResults`` that act on the model instance "wall". For logging
+    only: controllers use `WristForceSensor`.
+
+    .. pydrake_system::
+
+        name: ContactForceMonitor
+        input_ports:
+        - contact_results
+        output_ports:
+        - force_on_wall
+    """
+
+    def __init__(self, plant: MultibodyPlant):
+        super().__init__()
+        wall = plant.GetModelInstanceByName("wall")
+        wall_bodies = plant.GetBodyIndices(wall)
+        self._wall_body_indices = {int(b) for b in wall_bodies}
+        self._wall_geometries = {
+            g for b in wall_bodies for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))
+        }
+        self._input = self.DeclareAbstractInputPort(
+            "contact_results", plant.get_contact_results_output_port().Allocate()
+        )
+        self._output = self.DeclareVectorOutputPort("force_on_wall", 3, self._CalcForce)
+
+    def get_input_port(self):
+        return self._input
+
+    def get_output_port(self):
+        return self._output
+
+    def _CalcForce(self, context: Context, output: BasicVector):
+        results: ContactResults = self._input.Eval(context)
+        total = np.zeros(3)
+        for i in range(results.num_hydroelastic_contacts()):
+            info = results.hydroelastic_contact_info(i)
+            surface = info.contact_surface()
+            force_on_A = info.F_Ac_W().translational()  # A: the body of geometry M
+            if surface.id_M() in self._wall_geometries:
+                total += force_on_A
+            elif surface.id_N() in self._wall_geometries:
+                total -= force_on_A
+        for i in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(i)
+            force_on_B = info.contact_force()
+            if int(info.bodyB_index()) in self._wall_body_indices:
+                total += force_on_B
+            elif int(info.bodyA_index()) in self._wall_body_indices:
+                total -= force_on_B
+        output.SetFromVector(total)
+
+
+@dataclasses.dataclass
+class Result:
+    """The signals of one run, one row per logged sample, and its metrics.
+
+    ``x`` and ``x_desired`` use the scenario's task axes (also in joint
+    scenarios, where x_desired = k(q_desired)). In task and force scenarios
+    ``q_desired`` is the inverse kinematics of ``x_desired`` (the chapter's
+    Fig. 7.1), NaN where that pose has no solution (counted in
+    ``metrics["unreachable_reference_samples"]``). Forces are zero where a
+    scenario has no force loop.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    q_desired: np.ndarray
+    x: np.ndarray
+    x_desired: np.ndarray
+    force_measured: np.ndarray
+    force_desired: np.ndarray
+    force_contact: np.ndarray
+    actuation: np.ndarray
+    metrics: dict[str, float]
+    axes: tuple[str, ...] = ()
+    x_trajectory: np.ndarray | None = None
+    """In force scenarios, the pose trajectory x_d (before 7.50's x_c is added)."""
+
+    def signals(self) -> dict[str, np.ndarray]:
+        """Returns every (T, k) signal by name, time first, for CSV and plots."""
+        out = {"t": self.t}
+        names = {
+            "q": self.q,
+            "v": self.v,
+            "q_desired": self.q_desired,
+            "x": self.x,
+            "x_desired": self.x_desired,
+            "force_measured": self.force_measured,
+            "force_desired": self.force_desired,
+            "force_contact": self.force_contact,
+            "actuation": self.actuation,
+        }
+        out.update(names)
+        return out
+
+
+def _log(scenario, name: str, context: Context) -> np.ndarray | None:
+    logger = scenario.loggers.get(name)
+    if logger is None:
+        return None
+    return logger.FindLog(context).data().T
+
+
+def _desired_joints(task, x_desired: np.ndarray, q_start: np.ndarray) -> np.ndarray:
+    """IK of every desired pose, warm-started from the previous sample."""
+    q_desired = np.full((x_desired.shape[0], q_start.size), np.nan)
+    guess = q_start
+    previous = None
+    for k, x_r in enumerate(x_desired):
+        if previous is not None and np.array_equal(x_r, previous):
+            q_desired[k] = q_desired[k - 1]
+            continue
+        try:
+            guess = task.solve_ik(x_r, guess, tolerance=1e-10)
+            q_desired[k] = guess
+        except ValueError:
+            pass
+        previous = x_r
+    return q_desired
+
+
+def _poses(task, q: np.ndarray) -> np.ndarray:
+    model, context = task.model, task.model.CreateDefaultContext()
+    out = np.empty((q.shape[0], task.num_axes))
+    for k, qk in enumerate(q):
+        model.SetPositions(context, qk)
+        out[k] = task.pose(context)
+    return out
+
+
+def make_result(scenario, context: Context, wall_time: float) -> Result:
+    """Collects the loggers of `scenario` at the end of a run into a Result."""
+    config, task = scenario.config, scenario.task
+    n = scenario.q0.size
+    m = task.num_axes
+    state_log = scenario.loggers["state"].FindLog(context)
+    t = state_log.sample_times()
+    state = state_log.data().T
+    q, v = state[:, :n], state[:, n:]
+    T = t.size
+    x = _poses(task, q)
+
+    desired_state = _log(scenario, "desired_state", context)
+    if desired_state is not None:
+        q_desired = desired_state[:, :n]
+        x_desired = _poses(task, q_desired)
+    else:
+        x_desired = _log(scenario, "desired_pose", context)
+        q_desired = _desired_joints(task, x_desired, scenario.q0)
+
+    zeros = np.zeros((T, m))
+    force_measured = _log(scenario, "force_measured", context)
+    force_desired = _log(scenario, "force_desired", context)
+    result = Result(
+        t=t,
+        q=q,
+        v=v,
+        q_desired=q_desired,
+        x=x,
+        x_desired=x_desired,
+        force_measured=zeros.copy() if force_measured is None else force_measured,
+        force_desired=zeros.copy() if force_desired is None else force_desired,
+        force_contact=_log(scenario, "force_contact", context),
+        actuation=_log(scenario, "actuation", context),
+        metrics={},
+        axes=task.axes,
+        x_trajectory=_log(scenario, "trajectory_pose", context),
+    )
+    result.metrics = compute_metrics(result, scenario)
+    result.metrics["wall_time_s"] = wall_time
+    result.metrics["real_time_factor"] = t[-1] / wall_time if wall_time > 0 else float("inf")
+    return result
+
+
+def _rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(values**2))) if values.size else 0.0
+
+
+def compute_metrics(result: Result, scenario) -> dict[str, float]:
+    """Returns the metrics of `result`: errors, torques, saturation, forces."""
+    task = scenario.task
+    plant, instance = scenario.plant, scenario.robot_instance
+    metrics: dict[str, float] = {}
+    valid = np.all(np.isfinite(result.q_desired), axis=1)
+    metrics["unreachable_reference_samples"] = float(np.count_nonzero(~valid))
+    joint_error = np.linalg.norm(result.q_desired[valid] - result.q[valid], axis=1)
+    metrics["rms_joint_error_rad"] = _rms(joint_error)
+    metrics["max_joint_error_rad"] = float(joint_error.max()) if joint_error.size else 0.0
+
+    pose_error = np.array([task.pose_error(xd, x) for xd, x in zip(result.x_desired, result.x)])
+    is_angle = np.array([a in ("phi", "theta", "psi") for a in task.axes])
+    position_error = np.linalg.norm(pose_error[:, ~is_angle], axis=1) * 1e3
+    metrics["rms_position_error_mm"] = _rms(position_error)
+    metrics["max_position_error_mm"] = float(position_error.max())
+    if is_angle.any():
+        angle_error = np.degrees(np.linalg.norm(pose_error[:, is_angle], axis=1))
+        metrics["rms_orientation_error_deg"] = _rms(angle_error)
+        metrics["max_orientation_error_deg"] = float(angle_error.max())
+
+    limits = plant.GetEffortUpperLimits()[
+        [int(plant.get_joint_actuator(a).input_start()) for a in plant.GetJointActuatorIndices(instance)]
+    ]
+    metrics["max_abs_actuation"] = float(np.abs(result.actuation).max())
+    saturated = np.any(np.abs(result.actuation) >= limits * (1 - 1e-9), axis=1)
+    metrics["saturation_fraction"] = float(np.mean(saturated))
+
+    if scenario.sensor is not None:
+        metrics.update(_force_metrics(result, scenario))
+    return metrics
+
+
+def _force_metrics(result: Result, scenario) -> dict[str, float]:
+    config, task = scenario.config, scenario.task
+    normal = task.axes.index("x")
+    steady = result.t >= result.t[-1] - STEADY_WINDOW
+    reference = config.force_reference
+    contact = result.force_contact[:, 0]
+    mean_contact = float(np.mean(contact[steady]))
+    metrics = {
+        "force_reference_N": reference,
+        "steady_contact_force_N": mean_contact,
+        "steady_measured_force_N": float(np.mean(result.force_measured[steady, normal])),
+        "steady_force_error_N": mean_contact - reference,
+        "max_contact_force_N": float(np.linalg.norm(result.force_contact, axis=1).max()),
+        "contact_fraction": float(np.mean(np.linalg.norm(result.force_contact, axis=1) > 1e-6)),
+    }
+    reached = abs(mean_contact - reference) <= FORCE_TOLERANCE * max(abs(reference), 1e-9)
+    metrics["force_reached"] = float(reached)
+    if result.x_trajectory is not None:
+        tangential = [i for i, a in enumerate(task.axes) if a in ("y", "z") and i != normal]
+        error = np.linalg.norm(result.x_trajectory[:, tangential] - result.x[:, tangential], axis=1)
+        metrics["rms_tangential_error_mm"] = _rms(error) * 1e3
+        metrics["max_tangential_error_mm"] = float(error.max()) * 1e3
+    return metrics

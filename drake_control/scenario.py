@@ -1,0 +1,779 @@
+"""Scenarios: a robot, the wall, one of the chapter's laws and a reference, run and logged.
+
+`load_scenario` gives the `ScenarioConfig` of a named scenario,
+`build_scenario` wires the diagram (a discrete MultibodyPlant with
+hydroelastic contact, the controller with its own model, the reference, the
+loggers, optionally MeshCat), and `simulate` runs it into a `Result`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+
+import numpy as np
+from pydrake.common.yaml import yaml_load_typed
+from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
+from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    MultibodyPlant,
+    MultibodyPlantConfig,
+)
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, LeafSystem
+from pydrake.systems.primitives import (
+    ConstantVectorSource,
+    TrajectorySource,
+    VectorLogSink,
+    ZeroOrderHold,
+)
+
+from drake_control.controller_base import as_gain
+from drake_control.force_control import ForceAdmittance, ParallelComposition, WristForceSensor
+from drake_control.gains import joint_gains, task_gains, unit_gains
+from drake_control.joint_control import (
+    JointInverseDynamicsController,
+    JointPdController,
+    JointPdGravityController,
+)
+from drake_control.kinematics import AXES, TaskSpace
+from drake_control.results import ContactForceMonitor, Result, make_result
+from drake_control.models import (
+    ROBOTS,
+    WallConfig,
+    add_payload,
+    add_robot,
+    add_wall,
+    check_robot,
+    make_controller_model,
+)
+from drake_control.references import (
+    Circle,
+    Hold,
+    PointToPoint,
+    Sequence,
+    TaskPath,
+    TaskTrajectorySource,
+    joint_trajectory,
+)
+from drake_control.task_control import (
+    InverseJacobianController,
+    TaskInverseDynamicsController,
+    TaskPdGravityController,
+    TransposedJacobianController,
+)
+
+# --------------------------------------------------------------------------
+# Configuration
+
+
+@dataclasses.dataclass
+class ScenarioConfig:
+    """Everything that defines a run; loadable from YAML (`yaml_load_typed`)."""
+
+    robot: str = "arm6"
+    """"arm6" or "planar2"."""
+
+    controller: str = "joint-pd"
+    """The law, one of `scenario_names()`."""
+
+    reference: str = ""
+    """The reference motion: "" for the controller's default, or one of
+    "waypoints", "hold" (joint laws), "line", "circle", "hold" (task laws),
+    "press", "slide" (force laws)."""
+
+    duration: float = 4.0
+    """Simulated time [s]."""
+
+    time_step: float = 1e-3
+    """The plant's discrete time step [s]."""
+
+    control_period: float = 0.0
+    """Controller sampling period [s]; 0 means every plant step. Otherwise the
+    actuation is sampled and held (a digital controller with a DAC)."""
+
+    kp: float | list[float] | None = None
+    """Position gains (scalar or one per joint/axis); None: derived from
+    `natural_frequency` and the robot's inertia."""
+
+    kd: float | list[float] | None = None
+    """Velocity gains; None: derived from `natural_frequency`, `damping_ratio`."""
+
+    natural_frequency: float = 0.0
+    """Closed-loop natural frequency [rad/s] for the default gains; 0: the
+    controller's default."""
+
+    damping_ratio: float = 1.0
+    """Damping ratio for the default gains."""
+
+    wall: WallConfig = dataclasses.field(default_factory=WallConfig)
+
+    payload_mass: float = 0.0
+    """A payload [kg] that the simulated robot carries at tool_tip and that
+    the controller's model lacks."""
+
+    model_payload_mass: float = 0.0
+    """A payload [kg] that the controller's model believes the robot carries."""
+
+    initial_offset: list[float] = dataclasses.field(default_factory=list)
+    """Joint offset [rad] added to the start configuration (n numbers or empty)."""
+
+    force_reference: float = 10.0
+    """Commanded contact force [N] along the wall's inward normal (+x)."""
+
+    admittance_mass: float = 2.0
+    """Virtual mass B_c of the force axis [kg] (eq. 7.48)."""
+
+    admittance_damping: float = 300.0
+    """Virtual damping F_c of the force axis [N s/m] (eq. 7.48)."""
+
+    slide_speed: float = 0.05
+    """Tangential speed [m/s] of the pose trajectory of force-parallel."""
+
+    sensor_filter_time_constant: float = 0.0
+    """Wrist sensor low-pass time constant [s]."""
+
+    sensor_noise: float = 0.0
+    """Wrist sensor noise standard deviation [N, N m]."""
+
+    seed: int = 0
+    """Seed of every random source."""
+
+
+def _check_finite_number(name: str, value, *, minimum: float | None = None, strict=False):
+    value = float(value)
+    if not np.isfinite(value):
+        raise ValueError(f"ScenarioConfig.{name} must be finite, got {value}")
+    if minimum is not None and (value <= minimum if strict else value < minimum):
+        relation = ">" if strict else ">="
+        raise ValueError(f"ScenarioConfig.{name} must be {relation} {minimum}, got {value}")
+    return value
+
+
+def validate(config: ScenarioConfig) -> ScenarioConfig:
+    """Checks every field of `config`; raises ValueError naming the first bad one."""
+    if not isinstance(config, ScenarioConfig):
+        raise ValueError(f"expected a ScenarioConfig, got {config!r}")
+    check_robot(config.robot)
+    spec = _controller_spec(config.controller)
+    if config.reference and config.reference not in spec.references:
+        raise ValueError(
+            f"unknown reference {config.reference!r} for {config.controller}; "
+            f"valid references: {', '.join(spec.references)}"
+        )
+    _check_finite_number("duration", config.duration, minimum=0.0, strict=True)
+    _check_finite_number("time_step", config.time_step, minimum=0.0, strict=True)
+    _check_finite_number("control_period", config.control_period, minimum=0.0)
+    if 0 < config.control_period < config.time_step * (1 - 1e-9):
+        raise ValueError(
+            f"ScenarioConfig.control_period ({config.control_period}) must be 0 or >= "
+            f"time_step ({config.time_step})"
+        )
+    for name in ("natural_frequency", "damping_ratio", "payload_mass", "model_payload_mass",
+                 "admittance_damping", "slide_speed", "sensor_filter_time_constant",
+                 "sensor_noise"):
+        _check_finite_number(name, getattr(config, name), minimum=0.0)
+    _check_finite_number("admittance_mass", config.admittance_mass, minimum=0.0, strict=True)
+    _check_finite_number("force_reference", config.force_reference)
+    if not isinstance(config.wall, WallConfig):
+        raise ValueError(f"ScenarioConfig.wall must be a WallConfig, got {config.wall!r}")
+    config.wall.__post_init__()
+    return config
+
+
+# --------------------------------------------------------------------------
+# Robots: the start pose and default motions of each
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotSetup:
+    """What a scenario needs to know of a robot beyond its model file."""
+
+    axes: tuple[str, ...]
+    """The task axes of the robot's task scenarios."""
+
+    home_pose: tuple[float, ...]
+    """The start pose of the tool tip (task axes), 2.5 cm before the nominal wall."""
+
+    ik_guess: tuple[float, ...]
+    """A configuration on the intended branch (elbow up, wrist clear)."""
+
+    joint_offsets: tuple[tuple[float, ...], ...]
+    """Waypoints of the joint scenarios, as offsets from home [rad]."""
+
+    line_offset: tuple[float, ...]
+    """End of the task line scenarios, as an offset from home (task axes)."""
+
+    circle_directions: tuple[tuple[float, ...], tuple[float, ...]]
+    """The circle's plane (two unit vectors of the task axes)."""
+
+    slide_direction: tuple[float, ...]
+    """Unit tangent (task axes) along which force-parallel slides."""
+
+
+_HALF_PI = float(np.pi / 2)
+ROBOT_SETUPS: dict[str, RobotSetup] = {
+    # The tool points along +x: (phi, theta, psi) = (pi/2, 0, pi/2), far from
+    # the angle singularity at theta = +-pi/2.
+    "arm6": RobotSetup(
+        axes=AXES,
+        home_pose=(0.56, 0.10, 0.45, _HALF_PI, 0.0, _HALF_PI),
+        ik_guess=(-0.026, -0.108, 1.595, 1.655, 1.544, 0.0),
+        joint_offsets=(
+            (0.0,) * 6,
+            (-0.45, -0.35, -0.45, -0.40, 0.40, 0.80),
+            (0.40, 0.25, 0.35, 0.45, -0.30, -0.60),
+            (0.0,) * 6,
+        ),
+        line_offset=(-0.08, 0.12, 0.10, 0.0, 0.15, -0.25),
+        circle_directions=((0, 1, 0, 0, 0, 0), (0, 0, 1, 0, 0, 0)),
+        slide_direction=(0, 1, 0, 0, 0, 0),
+    ),
+    "planar2": RobotSetup(
+        axes=("x", "z"),
+        home_pose=(0.56, 0.45),
+        ik_guess=(0.73, -1.93),
+        joint_offsets=((0.0, 0.0), (0.6, -0.4), (-0.4, -0.6), (0.0, 0.0)),
+        line_offset=(-0.12, 0.15),
+        circle_directions=((1, 0), (0, 1)),
+        slide_direction=(0, 1),
+    ),
+}
+
+_SEGMENT = 1.0
+"""Duration [s] of each joint-waypoint segment and of each task motion."""
+_HOLD = 0.5
+"""Rest [s] before a reference starts to move."""
+_CIRCLE_RADIUS = 0.06
+"""[m]; the circle lies behind home, away from the wall."""
+_POSITION_CONTROL_DEPTH = 0.002
+"""How far inside the nominal face [m] pure position control aims (force comparison)."""
+
+
+# --------------------------------------------------------------------------
+# The laws
+
+
+@dataclasses.dataclass(frozen=True)
+class ControllerSpec:
+    """One entry of the registry of laws."""
+
+    family: str
+    """"joint", "task" or "force"."""
+    equation: str
+    references: tuple[str, ...]
+    natural_frequency: float
+    make: Callable
+
+
+def _pd(use_reference_velocity: bool):
+    def make(setup: _Setup):
+        kp, kd = setup.gains(joint_gains(setup.model, setup.q0, *setup.bandwidth()))
+        return JointPdController(setup.model, kp, kd, use_reference_velocity)
+
+    return make
+
+
+def _pd_gravity(setup: _Setup):
+    kp, kd = setup.gains(joint_gains(setup.model, setup.q0, *setup.bandwidth()))
+    return JointPdGravityController(setup.model, kp, kd)
+
+
+def _joint_inverse_dynamics(setup: _Setup):
+    kp, kd = setup.gains(unit_gains(setup.model.num_velocities(), *setup.bandwidth()))
+    return JointInverseDynamicsController(setup.model, kp, kd)
+
+
+def _transposed_jacobian(setup: _Setup):
+    kp, _ = setup.gains(
+        task_gains(setup.task, setup.q0, *setup.bandwidth(), inertia="task"), uses_kd=False
+    )
+    return TransposedJacobianController(setup.task, kp, setup.config.kd or 0.0)
+
+
+def _inverse_jacobian(setup: _Setup):
+    kp, _ = setup.gains(joint_gains(setup.model, setup.q0, *setup.bandwidth()), uses_kd=False)
+    return InverseJacobianController(setup.task, kp, setup.config.kd or 0.0)
+
+
+def _task_pd_gravity(setup: _Setup):
+    kp, kd = setup.gains(task_gains(setup.task, setup.q0, *setup.bandwidth()))
+    return TaskPdGravityController(setup.task, kp, kd)
+
+
+def _task_inverse_dynamics(setup: _Setup):
+    kp, kd = setup.gains(unit_gains(setup.task.num_axes, *setup.bandwidth()))
+    return TaskInverseDynamicsController(
+        setup.task, kp, kd, use_measured_force=setup.spec.family == "force"
+    )
+
+
+_JOINT_REFERENCES = ("waypoints", "hold")
+_TASK_REFERENCES = ("line", "circle", "hold", "position")
+_FORCE_REFERENCES = ("press", "slide")
+
+CONTROLLERS: dict[str, ControllerSpec] = {
+    "joint-pd": ControllerSpec("joint", "7.2", _JOINT_REFERENCES, 12.0, _pd(False)),
+    "joint-pd-refvel": ControllerSpec("joint", "7.4", _JOINT_REFERENCES, 12.0, _pd(True)),
+    "joint-pd-gravity": ControllerSpec("joint", "7.7", _JOINT_REFERENCES, 12.0, _pd_gravity),
+    "joint-inverse-dynamics": ControllerSpec(
+        "joint", "7.14, 7.18", _JOINT_REFERENCES, 12.0, _joint_inverse_dynamics
+    ),
+    "task-transposed-jacobian": ControllerSpec(
+        "task", "7.22, 7.23", _TASK_REFERENCES, 30.0, _transposed_jacobian
+    ),
+    "task-inverse-jacobian": ControllerSpec(
+        "task", "7.26, 7.27", _TASK_REFERENCES, 30.0, _inverse_jacobian
+    ),
+    "task-pd-gravity": ControllerSpec(
+        "task", "7.29, 7.30", _TASK_REFERENCES, 30.0, _task_pd_gravity
+    ),
+    "task-inverse-dynamics": ControllerSpec(
+        "task", "7.31, 7.40", _TASK_REFERENCES, 20.0, _task_inverse_dynamics
+    ),
+    "force-direct": ControllerSpec(
+        "force", "7.46-7.49, 7.51", _FORCE_REFERENCES, 40.0, _task_inverse_dynamics
+    ),
+    "force-parallel": ControllerSpec(
+        "force", "7.46-7.50", _FORCE_REFERENCES, 40.0, _task_inverse_dynamics
+    ),
+}
+
+_DEFAULTS: dict[str, dict] = {
+    "joint-pd": dict(reference="waypoints", duration=4.0),
+    "joint-pd-refvel": dict(reference="waypoints", duration=4.0),
+    "joint-pd-gravity": dict(reference="waypoints", duration=4.0),
+    "joint-inverse-dynamics": dict(reference="waypoints", duration=4.0),
+    "task-transposed-jacobian": dict(reference="line", duration=5.0),
+    "task-inverse-jacobian": dict(reference="line", duration=5.0),
+    "task-pd-gravity": dict(reference="line", duration=4.0),
+    "task-inverse-dynamics": dict(reference="circle", duration=4.0),
+    "force-direct": dict(reference="press", duration=3.0),
+    "force-parallel": dict(reference="slide", duration=4.0),
+}
+
+
+def _controller_spec(name: str) -> ControllerSpec:
+    if name not in CONTROLLERS:
+        raise ValueError(
+            f"unknown controller {name!r}; valid controllers: {', '.join(CONTROLLERS)}"
+        )
+    return CONTROLLERS[name]
+
+
+def scenario_names() -> list[str]:
+    """Returns the names of the shipped scenarios (one per law)."""
+    return list(_DEFAULTS)
+
+
+def load_scenario(name: str, **overrides) -> ScenarioConfig:
+    """Returns the ScenarioConfig of scenario `name`, with `overrides` applied.
+
+    Raises ValueError for an unknown name or field, listing the valid ones.
+    """
+    if name not in _DEFAULTS:
+        raise ValueError(f"unknown scenario {name!r}; valid scenarios: {', '.join(_DEFAULTS)}")
+    fields = {f.name for f in dataclasses.fields(ScenarioConfig)}
+    unknown = sorted(set(overrides) - fields)
+    if unknown:
+        raise ValueError(
+            f"unknown ScenarioConfig field(s) {unknown}; valid fields: {', '.join(sorted(fields))}"
+        )
+    values = dict(controller=name, **_DEFAULTS[name])
+    values.update(overrides)
+    return validate(ScenarioConfig(**values))
+
+
+def load_scenario_file(filename: str) -> ScenarioConfig:
+    """Loads a ScenarioConfig from a YAML file; unknown keys and wrong types are errors."""
+    try:
+        config = yaml_load_typed(schema=ScenarioConfig, filename=filename)
+    except RuntimeError as error:
+        raise ValueError(f"{filename}: {error}") from None
+    return validate(config)
+
+
+# --------------------------------------------------------------------------
+# Building
+
+
+@dataclasses.dataclass
+class Scenario:
+    """A built scenario: the diagram and named handles into it."""
+
+    config: ScenarioConfig
+    diagram: Diagram
+    plant: MultibodyPlant
+    controller: LeafSystem
+    controller_model: MultibodyPlant
+    task: TaskSpace
+    """The robot's task axes on the controller's model (also logged in joint scenarios)."""
+    robot_instance: object
+    q0: np.ndarray
+    """The start configuration."""
+    loggers: dict[str, VectorLogSink]
+    meshcat: Meshcat | None = None
+    sensor: WristForceSensor | None = None
+    admittance: ForceAdmittance | None = None
+
+
+@dataclasses.dataclass
+class _Setup:
+    """What the controller factories need."""
+
+    config: ScenarioConfig
+    spec: ControllerSpec
+    model: MultibodyPlant
+    task: TaskSpace
+    q0: np.ndarray
+
+    def bandwidth(self) -> tuple[float, float]:
+        omega = self.config.natural_frequency or self.spec.natural_frequency
+        return omega, self.config.damping_ratio
+
+    def gains(self, defaults, uses_kd: bool = True):
+        """Returns the configured gains where given, else `defaults`."""
+        kp_default, kd_default = defaults
+        size = kp_default.size
+        kp = kp_default if self.config.kp is None else as_gain("kp", self.config.kp, size)
+        if not uses_kd:
+            return kp, None
+        kd = kd_default if self.config.kd is None else as_gain("kd", self.config.kd, size)
+        return kp, kd
+
+
+def _task_path(config: ScenarioConfig, setup: RobotSetup, reference: str) -> TaskPath:
+    """Returns the task reference of a task or force scenario."""
+    home = np.array(setup.home_pose)
+    hold = Hold(home, _HOLD)
+    if reference in ("hold", "press"):
+        return hold
+    if reference == "line":
+        end = home + np.array(setup.line_offset)
+        return Sequence([hold, PointToPoint(home, end, 1.5), Hold(end, 0.5), PointToPoint(end, home, 1.5)])
+    if reference == "circle":
+        u, v = (np.array(d, float) for d in setup.circle_directions)
+        # The circle runs through home and lies behind it (centre at home - r u
+        # for u pointing away from the wall where u has an x part).
+        if "x" in setup.axes and u[setup.axes.index("x")] < 0:
+            u = -u
+        return Sequence([hold, Circle(home, _CIRCLE_RADIUS, u, v, duration=3.0)])
+    if reference == "position":
+        # Pure position control against the wall: aim just inside the nominal face.
+        target = home.copy()
+        target[setup.axes.index("x")] = config.wall.distance - _TIP_RADIUS + _POSITION_CONTROL_DEPTH
+        return Sequence([hold, PointToPoint(home, target, 1.0)])
+    if reference == "slide":
+        tangent = np.array(setup.slide_direction, float)
+        distance = config.slide_speed * max(config.duration - 1.5, 0.0)
+        return Sequence([Hold(home, 1.5), PointToPoint(home, home + distance * tangent, max(config.duration - 1.5, 1e-3) * 1.0)]) if distance > 0 else Hold(home)
+    raise AssertionError(reference)
+
+
+_TIP_RADIUS = 0.015
+"""Radius of the tools' spherical tip [m] (models/*.sdf)."""
+
+
+def _default_reference(config: ScenarioConfig) -> str:
+    return config.reference or _DEFAULTS[config.controller]["reference"]
+
+
+def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Scenario:
+    """Builds the diagram of `config`; with `meshcat`, visualizes it there.
+
+    Returns:
+        The Scenario with the diagram, the simulated plant, the controller,
+        the controller's model, the start configuration and the loggers.
+    """
+    validate(config)
+    spec = _controller_spec(config.controller)
+    robot_setup = ROBOT_SETUPS[config.robot]
+    reference = _default_reference(config)
+
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(
+        MultibodyPlantConfig(
+            time_step=config.time_step,
+            contact_model="hydroelastic_with_fallback",
+            discrete_contact_approximation="lagged",
+        ),
+        builder,
+    )
+    robot = add_robot(plant, config.robot)
+    add_payload(plant, robot, config.payload_mass)
+    add_wall(plant, config.wall)
+    plant.Finalize()
+
+    model = make_controller_model(config.robot, payload_mass=config.model_payload_mass)
+    task = TaskSpace(model, axes=robot_setup.axes)
+    home_q = task.solve_ik(robot_setup.home_pose, robot_setup.ik_guess)
+    n = model.num_positions()
+
+    loggers: dict[str, VectorLogSink] = {}
+    log_period = config.time_step
+
+    def log(name, port):
+        loggers[name] = builder.AddNamedSystem(f"log_{name}", VectorLogSink(port.size(), log_period))
+        builder.Connect(port, loggers[name].get_input_port())
+
+    # The reference.
+    if spec.family == "joint":
+        if reference == "hold":
+            trajectory = joint_trajectory([home_q], _SEGMENT)
+        else:
+            waypoints = home_q + np.array(robot_setup.joint_offsets)
+            trajectory = joint_trajectory(waypoints, _SEGMENT, hold=_HOLD)
+        q0 = trajectory.value(0.0).reshape(-1)
+        state_source = builder.AddNamedSystem(
+            "joint_reference", TrajectorySource(trajectory, output_derivative_order=1)
+        )
+        acceleration_source = builder.AddNamedSystem(
+            "joint_reference_acceleration", TrajectorySource(trajectory.MakeDerivative(2))
+        )
+        path_source = None
+    else:
+        if spec.family == "force" and reference not in _FORCE_REFERENCES:
+            raise AssertionError(reference)
+        path = _task_path(config, robot_setup, reference)
+        q0 = task.solve_ik(path.start, home_q)
+        path_source = builder.AddNamedSystem("task_reference", TaskTrajectorySource(path))
+
+    if config.initial_offset:
+        offset = np.asarray(config.initial_offset, float)
+        if offset.shape != (n,) or not np.all(np.isfinite(offset)):
+            raise ValueError(
+                f"ScenarioConfig.initial_offset must be empty or {n} finite numbers, got "
+                f"{config.initial_offset}"
+            )
+        q0 = q0 + offset
+
+    setup = _Setup(config, spec, model, task, q0)
+    controller = builder.AddNamedSystem(config.controller, spec.make(setup))
+    state_port = plant.get_state_output_port(robot)
+    builder.Connect(state_port, controller.get_input_port_estimated_state())
+
+    sensor = admittance = None
+    if spec.family == "joint":
+        builder.Connect(state_source.get_output_port(), controller.get_input_port_desired_state())
+        if isinstance(controller, JointInverseDynamicsController):
+            builder.Connect(
+                acceleration_source.get_output_port(),
+                controller.get_input_port_desired_acceleration(),
+            )
+        log("desired_state", state_source.get_output_port())
+    elif spec.family == "task":
+        builder.Connect(path_source.get_output_port_pose(), controller.get_input_port_desired_pose())
+        if isinstance(controller, TaskInverseDynamicsController):
+            builder.Connect(
+                path_source.get_output_port_velocity(),
+                controller.get_input_port_desired_velocity(),
+            )
+            builder.Connect(
+                path_source.get_output_port_acceleration(),
+                controller.get_input_port_desired_acceleration(),
+            )
+        log("desired_pose", path_source.get_output_port_pose())
+    else:
+        sensor, admittance = _add_force_loop(builder, config, plant, robot, task, controller, path_source, log)
+
+    actuation = controller.get_output_port_actuation()
+    if config.control_period > 0:
+        hold = builder.AddNamedSystem("dac", ZeroOrderHold(config.control_period, n))
+        builder.Connect(actuation, hold.get_input_port())
+        actuation = hold.get_output_port()
+    builder.Connect(actuation, plant.get_actuation_input_port(robot))
+
+    log("state", state_port)
+    log("actuation", plant.get_net_actuation_output_port(robot))
+    contact = builder.AddNamedSystem("contact_force", ContactForceMonitor(plant))
+    builder.Connect(plant.get_contact_results_output_port(), contact.get_input_port())
+    log("force_contact", contact.get_output_port())
+
+    if meshcat is not None:
+        MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration)
+        )
+        if spec.family == "force":
+            ContactVisualizer.AddToBuilder(
+                builder, plant, meshcat, ContactVisualizerParams(newtons_per_meter=200.0)
+            )
+
+    diagram = builder.Build()
+    diagram.set_name(f"{config.controller}_{config.robot}")
+    return Scenario(
+        config=config,
+        diagram=diagram,
+        plant=plant,
+        controller=controller,
+        controller_model=model,
+        task=task,
+        robot_instance=robot,
+        q0=q0,
+        loggers=loggers,
+        meshcat=meshcat,
+        sensor=sensor,
+        admittance=admittance,
+    )
+
+
+def _add_force_loop(builder, config, plant, robot, task, controller, path_source, log):
+    """Wires 7.46-7.51: sensor -> admittance -> (parallel composition) -> controller."""
+    m = task.num_axes
+    normal_axis = task.axes.index("x")
+    selection = np.zeros(m, bool)
+    selection[normal_axis] = True
+    sensor = builder.AddNamedSystem(
+        "wrist_sensor",
+        WristForceSensor(
+            plant,
+            task,
+            robot_instance=robot,
+            filter_time_constant=config.sensor_filter_time_constant,
+            noise_stddev=config.sensor_noise,
+            seed=config.seed,
+        ),
+    )
+    builder.Connect(plant.get_reaction_forces_output_port(), sensor.get_input_port_reaction_forces())
+    builder.Connect(plant.get_state_output_port(robot), sensor.get_input_port_estimated_state())
+    f_r = np.zeros(m)
+    f_r[normal_axis] = config.force_reference
+    desired_force = builder.AddNamedSystem("desired_force", ConstantVectorSource(f_r))
+
+    direct = config.controller == "force-direct"
+    start_pose = path_source.path.start
+    admittance = builder.AddNamedSystem(
+        "admittance",
+        ForceAdmittance(
+            m,
+            mass=np.where(selection, config.admittance_mass, 1.0),
+            damping=np.where(selection, config.admittance_damping, 0.0),
+            selection=selection,
+            initial_pose=start_pose if direct else np.zeros(m),
+            period=config.time_step,
+        ),
+    )
+    builder.Connect(desired_force.get_output_port(), admittance.get_input_port_desired_force())
+    builder.Connect(sensor.get_output_port_measured_force(), admittance.get_input_port_measured_force())
+    builder.Connect(sensor.get_output_port_measured_force(), controller.get_input_port_measured_force())
+
+    if direct:
+        # 7.51: x_r = x_c; the pose trajectory is not used.
+        reference = admittance
+    else:
+        reference = builder.AddNamedSystem("parallel_composition", ParallelComposition(m))
+        for quantity in ("pose", "velocity", "acceleration"):
+            builder.Connect(
+                getattr(path_source, f"get_output_port_{quantity}")(),
+                getattr(reference, f"get_input_port_desired_{quantity}")(),
+            )
+            builder.Connect(
+                getattr(admittance, f"get_output_port_{quantity}")(),
+                getattr(reference, f"get_input_port_force_{quantity}")(),
+            )
+    builder.Connect(reference.get_output_port_pose(), controller.get_input_port_desired_pose())
+    builder.Connect(reference.get_output_port_velocity(), controller.get_input_port_desired_velocity())
+    builder.Connect(
+        reference.get_output_port_acceleration(), controller.get_input_port_desired_acceleration()
+    )
+    log("desired_pose", reference.get_output_port_pose())
+    log("trajectory_pose", path_source.get_output_port_pose())
+    log("force_measured", sensor.get_output_port_measured_force())
+    log("force_desired", desired_force.get_output_port())
+    return sensor, admittance
+
+
+# --------------------------------------------------------------------------
+# Running
+
+
+class SimulationDiverged(RuntimeError):
+    """The simulation left the physically meaningful range; says when and what."""
+
+
+def _make_monitor(scenario: Scenario, speed_factor: float = 10.0):
+    plant = scenario.plant
+    plant_context_of = plant.GetMyContextFromRoot
+    instance = scenario.robot_instance
+    speed_limit = speed_factor * np.abs(plant.GetVelocityUpperLimits())
+    speed_limit[~np.isfinite(speed_limit)] = 1e3
+    problems: list[str] = []
+
+    def monitor(root_context):
+        context = plant_context_of(root_context)
+        x = plant.GetPositionsAndVelocities(context, instance)
+        if not np.all(np.isfinite(x)):
+            problems.append(f"the robot's state became non-finite at t = {root_context.get_time():.4f} s")
+            return EventStatus.Failed(plant, problems[-1])
+        v = x[plant.num_positions(instance):]
+        too_fast = np.abs(v) > speed_limit
+        if np.any(too_fast):
+            joint = int(np.argmax(too_fast))
+            problems.append(
+                f"joint {joint} reached {v[joint]:.3g} rad/s, {speed_factor:g} times its speed "
+                f"limit, at t = {root_context.get_time():.4f} s: the loop is unstable"
+            )
+            return EventStatus.Failed(plant, problems[-1])
+        return EventStatus.Succeeded()
+
+    return monitor, problems
+
+
+def simulate(
+    config_or_scenario: ScenarioConfig | Scenario,
+    *,
+    realtime: bool = False,
+    progress: Callable[[float, float, float], None] | None = None,
+    progress_interval: float = 1.0,
+) -> Result:
+    """Runs a scenario from rest at its start configuration and returns its Result.
+
+    Args:
+        config_or_scenario: a ScenarioConfig (built without MeshCat) or a
+            built Scenario.
+        realtime: run no faster than wall-clock time.
+        progress: called as progress(t, duration, real_time_factor) about every
+            `progress_interval` seconds of simulated time.
+
+    Raises:
+        SimulationDiverged: the state became non-finite or joint speeds ran
+            far past their limits (the message says when and what).
+    """
+    scenario = (
+        config_or_scenario
+        if isinstance(config_or_scenario, Scenario)
+        else build_scenario(config_or_scenario)
+    )
+    config = scenario.config
+    simulator = Simulator(scenario.diagram)
+    context = simulator.get_mutable_context()
+    plant_context = scenario.plant.GetMyMutableContextFromRoot(context)
+    scenario.plant.SetPositions(plant_context, scenario.robot_instance, scenario.q0)
+    scenario.plant.SetVelocities(
+        plant_context, scenario.robot_instance, np.zeros(scenario.q0.size)
+    )
+    if realtime:
+        simulator.set_target_realtime_rate(1.0)
+    monitor, problems = _make_monitor(scenario)
+    simulator.set_monitor(monitor)
+    simulator.Initialize()
+
+    start = time.perf_counter()
+    t = 0.0
+    step = progress_interval if progress is not None else config.duration
+    try:
+        while t < config.duration - 1e-12:
+            t = min(t + step, config.duration)
+            simulator.AdvanceTo(t)
+            if progress is not None:
+                elapsed = time.perf_counter() - start
+                progress(t, config.duration, t / elapsed if elapsed > 0 else float("inf"))
+    except RuntimeError as error:
+        if problems:
+            raise SimulationDiverged(
+                f"{config.controller} on {config.robot}: {problems[-1]}"
+            ) from None
+        raise
+    wall_time = time.perf_counter() - start
+    return make_result(scenario, simulator.get_context(), wall_time)
