@@ -1,0 +1,248 @@
+"""The ``drake-control`` command: list, run and compare the chapter's scenarios.
+
+Errors (a bad name, a bad value, an output that cannot be written) exit with
+status 2 and one line naming what was wrong and the valid choices.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from drake_control.models import ROBOTS
+
+SECTIONS = {
+    "joint": ("joint-pd", "joint-pd-refvel", "joint-pd-gravity", "joint-inverse-dynamics"),
+    "task": (
+        "task-transposed-jacobian",
+        "task-inverse-jacobian",
+        "task-pd-gravity",
+        "task-inverse-dynamics",
+    ),
+    "force": ("force-direct", "force-parallel"),
+}
+"""The scenarios that `drake-control compare SECTION` runs side by side."""
+
+
+class UsageError(Exception):
+    """A user error: printed as one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise UsageError(message)
+
+
+def _writable(path: str | None, what: str) -> Path | None:
+    """Returns `path` if a file can be written there, else raises UsageError."""
+    if path is None:
+        return None
+    target = Path(path)
+    folder = target.parent if str(target.parent) else Path(".")
+    if target.is_dir():
+        raise UsageError(f"{what} {path!r} is a directory; give a file name")
+    if not folder.is_dir():
+        raise UsageError(f"{what} {path!r}: folder {str(folder)!r} does not exist")
+    if not os.access(folder, os.W_OK) or (target.exists() and not os.access(target, os.W_OK)):
+        raise UsageError(f"{what} {path!r} cannot be written (permission denied)")
+    return target
+
+
+def _make_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="drake-control",
+        description="Robot control laws of the chapter 'Robot control' on a simulated arm.",
+    )
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    commands.add_parser("list", help="list the scenarios")
+
+    run = commands.add_parser("run", help="simulate one scenario")
+    run.add_argument("name", metavar="NAME", help="a scenario (see 'drake-control list')")
+    _add_common(run)
+    run.add_argument("--no-meshcat", action="store_true", help="do not start MeshCat")
+    run.add_argument("--html", metavar="FILE", help="write a self-contained MeshCat playback page")
+    run.add_argument("--plot", metavar="FILE", help="write a PNG of the signals")
+    run.add_argument("--csv", metavar="FILE", help="write the signals as CSV (time first)")
+    run.add_argument("--realtime", action="store_true", help="run at wall-clock speed")
+    run.add_argument("--config", metavar="YAML", help="a ScenarioConfig YAML file (NAME ignored)")
+
+    compare = commands.add_parser("compare", help="run the laws of one section side by side")
+    compare.add_argument("section", metavar="SECTION", help=f"one of: {', '.join(SECTIONS)}")
+    _add_common(compare)
+    compare.add_argument("--plot", metavar="FILE", help="write a PNG comparing the laws")
+    return parser
+
+
+def _add_common(parser):
+    parser.add_argument("--robot", metavar="R", help=f"one of: {', '.join(ROBOTS)}")
+    parser.add_argument("--duration", metavar="S", type=float, help="simulated time [s]")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def _overrides(args) -> dict:
+    overrides = {}
+    if args.robot is not None:
+        if args.robot not in ROBOTS:
+            raise UsageError(f"unknown robot {args.robot!r}; valid robots: {', '.join(ROBOTS)}")
+        overrides["robot"] = args.robot
+    if args.duration is not None:
+        if not args.duration > 0 or args.duration != args.duration:
+            raise UsageError(f"--duration must be > 0 s, got {args.duration}")
+        overrides["duration"] = args.duration
+    return overrides
+
+
+class _Progress:
+    """Prints simulated time and real-time factor on stderr."""
+
+    def __init__(self, label: str):
+        self.label = label
+        self.tty = sys.stderr.isatty()
+
+    def __call__(self, t: float, duration: float, real_time_factor: float):
+        line = f"{self.label}: t = {t:5.2f} / {duration:.2f} s ({real_time_factor:.1f}x real time)"
+        if self.tty:
+            end = "\n" if t >= duration else ""
+            print(f"\r{line}", end=end, file=sys.stderr, flush=True)
+        else:
+            print(line, file=sys.stderr, flush=True)
+
+
+def _progress_for(config, quiet: bool, label: str):
+    return None if quiet or config.duration <= 2.0 else _Progress(label)
+
+
+def format_metrics(metrics: dict[str, float]) -> str:
+    """Returns the metrics as a two-column table."""
+    width = max(len(k) for k in metrics)
+    return "\n".join(f"{k:<{width}}  {v:12.6g}" for k, v in metrics.items())
+
+
+def _warn_force(metrics: dict[str, float]):
+    if metrics.get("force_reached", 1.0) < 1.0:
+        print(
+            f"warning: the force reference of {metrics['force_reference_N']:g} N was not reached: "
+            f"steady contact force {metrics['steady_contact_force_N']:.3g} N "
+            f"(in contact {100 * metrics['contact_fraction']:.0f}% of the time)",
+            file=sys.stderr,
+        )
+
+
+def _run(args) -> int:
+    from drake_control import scenario as scenarios
+
+    html, plot, csv = (
+        _writable(args.html, "--html"),
+        _writable(args.plot, "--plot"),
+        _writable(args.csv, "--csv"),
+    )
+    if args.config:
+        config = scenarios.load_scenario_file(args.config)
+        config = dataclasses.replace(config, **_overrides(args))
+        scenarios.validate(config)
+    else:
+        config = scenarios.load_scenario(args.name, **_overrides(args))
+
+    meshcat = None
+    if not args.no_meshcat or html is not None:
+        from pydrake.geometry import Meshcat
+
+        meshcat = Meshcat()
+        if not args.no_meshcat:
+            print(f"MeshCat: {meshcat.web_url()}", flush=True)
+    scenario = scenarios.build_scenario(config, meshcat=meshcat)
+    if meshcat is not None:
+        meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=False)
+    result = scenarios.simulate(
+        scenario,
+        realtime=args.realtime,
+        progress=_progress_for(config, args.quiet, f"{config.controller} ({config.robot})"),
+    )
+    if meshcat is not None:
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
+    print(f"{config.controller} on {config.robot}, {config.duration:g} s")
+    print(format_metrics(result.metrics))
+    _warn_force(result.metrics)
+    if html is not None:
+        html.write_text(meshcat.StaticHtml())
+        print(f"wrote {html}")
+    if csv is not None:
+        from drake_control.export import write_csv
+
+        write_csv(result, csv)
+        print(f"wrote {csv}")
+    if plot is not None:
+        from drake_control.plotting import plot_result
+
+        plot_result(result, plot)
+        print(f"wrote {plot}")
+    if meshcat is not None and not args.no_meshcat and sys.stdin.isatty():
+        input(f"The recording is published at {meshcat.web_url()}; press Enter to quit. ")
+    return 0
+
+
+def _compare(args) -> int:
+    from drake_control import scenario as scenarios
+    from drake_control.export import comparison_table
+
+    if args.section not in SECTIONS:
+        raise UsageError(
+            f"unknown section {args.section!r}; valid sections: {', '.join(SECTIONS)}"
+        )
+    plot = _writable(args.plot, "--plot")
+    results = {}
+    for name in SECTIONS[args.section]:
+        config = scenarios.load_scenario(name, **_overrides(args))
+        results[name] = scenarios.simulate(
+            config, progress=_progress_for(config, args.quiet, name)
+        )
+    print(comparison_table(results))
+    for result in results.values():
+        _warn_force(result.metrics)
+    if plot is not None:
+        from drake_control.plotting import plot_comparison
+
+        plot_comparison(results, plot)
+        print(f"wrote {plot}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``drake-control``; returns the exit status."""
+    try:
+        args = _make_parser().parse_args(argv)
+        if args.command == "list":
+            from drake_control.scenario import CONTROLLERS, scenario_names
+
+            for name in scenario_names():
+                spec = CONTROLLERS[name]
+                print(f"{name:<26} {spec.family:<6} eq. {spec.equation}")
+            return 0
+        if args.command == "run":
+            return _run(args)
+        return _compare(args)
+    except UsageError as error:
+        print(f"drake-control: error: {error}", file=sys.stderr)
+        return 2
+    except ValueError as error:
+        print(f"drake-control: error: {' '.join(str(error).split())}", file=sys.stderr)
+        return 2
+    except RuntimeError as error:
+        from drake_control.scenario import SimulationDiverged
+
+        if not isinstance(error, SimulationDiverged):
+            raise
+        print(f"drake-control: simulation diverged: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("drake-control: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

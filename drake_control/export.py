@@ -1,0 +1,68 @@
+"""Results as text: CSV files and comparison tables."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from drake_control.results import Result
+
+
+def csv_columns(result: Result) -> tuple[list[str], np.ndarray]:
+    """Returns the CSV header names and the (T, k) table, time first.
+
+    Vector signals get one column per component: joint signals ``q_0 ...``,
+    task signals by axis (``x_x``, ``x_desired_phi``), forces of the task
+    axes by axis and the contact force by world axis (``force_contact_x``).
+    """
+    names, columns = [], []
+    for signal, values in result.signals().items():
+        values = np.asarray(values).reshape(result.t.size, -1)
+        if signal == "t":
+            labels = ["t"]
+        elif signal in ("x", "x_desired", "force_measured", "force_desired"):
+            labels = [f"{signal}_{a}" for a in result.axes]
+        elif signal == "force_contact":
+            labels = [f"{signal}_{a}" for a in "xyz"]
+        else:
+            labels = [f"{signal}_{i}" for i in range(values.shape[1])]
+        names += labels
+        columns.append(values)
+    return names, np.hstack(columns)
+
+
+def write_csv(result: Result, filename: str | Path):
+    """Writes every signal of `result` to `filename` with a header row."""
+    names, table = csv_columns(result)
+    np.savetxt(filename, table, delimiter=",", header=",".join(names), comments="", fmt="%.9g")
+
+
+_COLUMNS = (
+    ("rms_joint_error_rad", "rms q~ [rad]", "{:.4f}"),
+    ("max_joint_error_rad", "max q~ [rad]", "{:.4f}"),
+    ("rms_position_error_mm", "rms pos [mm]", "{:.2f}"),
+    ("max_position_error_mm", "max pos [mm]", "{:.2f}"),
+    ("rms_orientation_error_deg", "rms ori [deg]", "{:.2f}"),
+    ("max_abs_actuation", "max |u| [N m]", "{:.1f}"),
+    ("steady_force_error_N", "force err [N]", "{:+.3f}"),
+    ("rms_tangential_error_mm", "rms tang [mm]", "{:.2f}"),
+    ("real_time_factor", "x real time", "{:.1f}"),
+)
+
+
+def comparison_table(results: Mapping[str, Result]) -> str:
+    """Returns a Markdown table of the main metrics of several runs, one row each."""
+    columns = [c for c in _COLUMNS if any(c[0] in r.metrics for r in results.values())]
+    header = "| law | " + " | ".join(title for _, title, _ in columns) + " |"
+    rule = "|---|" + "---:|" * len(columns)
+    rows = [
+        f"| {name} | "
+        + " | ".join(
+            fmt.format(r.metrics[key]) if key in r.metrics else "-" for key, _, fmt in columns
+        )
+        + " |"
+        for name, r in results.items()
+    ]
+    return "\n".join([header, rule, *rows])
