@@ -191,16 +191,12 @@ def _compare(args) -> int:
     from drake_control.export import comparison_table
 
     if args.section not in SECTIONS:
-        raise UsageError(
-            f"unknown section {args.section!r}; valid sections: {', '.join(SECTIONS)}"
-        )
+        raise UsageError(f"unknown section {args.section!r}; valid sections: {', '.join(SECTIONS)}")
     plot = _writable(args.plot, "--plot")
     results = {}
     for name in SECTIONS[args.section]:
         config = scenarios.load_scenario(name, **_overrides(args))
-        results[name] = scenarios.simulate(
-            config, progress=_progress_for(config, args.quiet, name)
-        )
+        results[name] = scenarios.simulate(config, progress=_progress_for(config, args.quiet, name))
     print(comparison_table(results))
     for result in results.values():
         _warn_force(result.metrics)

@@ -39,7 +39,7 @@ def check_positive(name: str, value, size: int) -> np.ndarray:
 def eval_finite(system: LeafSystem, port: InputPort, context: Context) -> np.ndarray:
     """Evaluates `port`; raises ValueError naming the system and the port if not finite."""
     value = port.Eval(context)
-    if not np.all(np.isfinite(value)):
+    if not np.isfinite(value).all():
         raise ValueError(
             f"{system.get_name()}: input port '{port.get_name()}' is not finite: "
             f"{np.asarray(value).tolist()}"
@@ -79,7 +79,10 @@ class ModelBasedController(LeafSystem):
         self._n = n
         self._estimated_state = self.DeclareVectorInputPort("estimated_state", 2 * n)
         self._actuation = self.DeclareVectorOutputPort(
-            "actuation", model.num_actuators(), self._CalcActuation
+            "actuation",
+            model.num_actuators(),
+            self._CalcActuation,
+            prerequisites_of_calc={self.all_input_ports_ticket()},
         )
 
     @property

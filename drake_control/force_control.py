@@ -18,6 +18,13 @@ from drake_control.kinematics import TaskSpace
 from drake_control.models import SENSOR_JOINT
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for 3-vectors (np.cross costs ~20 us a call)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
 class WristForceSensor(LeafSystem):
     """A six-axis force/torque sensor in the wrist weld ``ft_sensor``.
 
@@ -94,10 +101,14 @@ class WristForceSensor(LeafSystem):
         )
         self._estimated_state = self.DeclareVectorInputPort("estimated_state", 2 * self._n)
 
-        self.filter_time_constant = float(as_gain("filter_time_constant", filter_time_constant, 1)[0])
+        self.filter_time_constant = float(
+            as_gain("filter_time_constant", filter_time_constant, 1)[0]
+        )
         self.noise_stddev = float(as_gain("noise_stddev", noise_stddev, 1)[0])
         self.seed = int(seed)
-        self.period = float(check_positive("period", plant.time_step() if period is None else period, 1)[0])
+        self.period = float(
+            check_positive("period", plant.time_step() if period is None else period, 1)[0]
+        )
         self._sampled = self.filter_time_constant > 0 or self.noise_stddev > 0
         if self._sampled:
             self._alpha = (
@@ -110,9 +121,14 @@ class WristForceSensor(LeafSystem):
             self._measured_force = self.DeclareStateOutputPort("measured_force", self._state)
         else:
             self._measured_force = self.DeclareVectorOutputPort(
-                "measured_force", m, self._CalcMeasuredForce
+                "measured_force",
+                m,
+                self._CalcMeasuredForce,
+                prerequisites_of_calc={self.all_input_ports_ticket()},
             )
-        self._wrench = self.DeclareVectorOutputPort("wrench", 6, self._CalcWrench)
+        self._wrench = self.DeclareVectorOutputPort(
+            "wrench", 6, self._CalcWrench, prerequisites_of_calc={self.all_input_ports_ticket()}
+        )
 
     def get_input_port_reaction_forces(self):
         return self._reaction_forces
@@ -141,7 +157,7 @@ class WristForceSensor(LeafSystem):
         weight_W = self._tool_mass * self._gravity_W
         p_TipJc_W = X_WJc.translation() - p_WTip
         p_TipCm_W = X_WTool @ self._p_ToolCm - p_WTip
-        torque_W = torque_W + np.cross(p_TipJc_W, force_W) + np.cross(p_TipCm_W, weight_W)
+        torque_W = torque_W + _cross(p_TipJc_W, force_W) + _cross(p_TipCm_W, weight_W)
         return torque_W, force_W + weight_W
 
     def _raw_reading(self, context: Context) -> np.ndarray:
@@ -217,7 +233,9 @@ class ForceAdmittance(LeafSystem):
         self.num_axes = m
         self.mass = check_positive("mass", mass, m)
         self.damping = as_gain("damping", damping, m)
-        selection = np.ones(m, bool) if selection is None else np.asarray(selection, bool).reshape(-1)
+        selection = (
+            np.ones(m, bool) if selection is None else np.asarray(selection, bool).reshape(-1)
+        )
         if selection.shape != (m,):
             raise ValueError(f"selection must have {m} booleans, got {selection.size}")
         self.selection = selection
@@ -232,22 +250,25 @@ class ForceAdmittance(LeafSystem):
         if self.period > 0:
             self._state = self.DeclareDiscreteState(initial_state)
             self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._UpdateState)
-            decay = self.damping / self.mass * self.period
-            self._decay = np.exp(-decay)
-            # (1 - e^-a h) / a, with its limit h where F_c = 0.
-            with np.errstate(divide="ignore", invalid="ignore"):
-                self._gain = np.where(
-                    self.damping > 0,
-                    -np.expm1(-decay) * self.mass / np.where(self.damping > 0, self.damping, 1.0),
-                    self.period,
-                )
+            self._g1, self._g2 = _mass_damper_step_gains(self.damping / self.mass, self.period)
             self._get_state = lambda context: context.get_discrete_state(0).get_value()
+            state_ticket = self.xd_ticket()
         else:
             self._state = self.DeclareContinuousState(BasicVector(initial_state), m, m, 0)
             self._get_state = lambda context: context.get_continuous_state_vector().CopyToVector()
-        self._pose = self.DeclareVectorOutputPort("pose", m, self._CalcPose)
-        self._velocity = self.DeclareVectorOutputPort("velocity", m, self._CalcVelocity)
-        self._acceleration = self.DeclareVectorOutputPort("acceleration", m, self._CalcAcceleration)
+            state_ticket = self.xc_ticket()
+        self._pose = self.DeclareVectorOutputPort(
+            "pose", m, self._CalcPose, prerequisites_of_calc={state_ticket}
+        )
+        self._velocity = self.DeclareVectorOutputPort(
+            "velocity", m, self._CalcVelocity, prerequisites_of_calc={state_ticket}
+        )
+        self._acceleration = self.DeclareVectorOutputPort(
+            "acceleration",
+            m,
+            self._CalcAcceleration,
+            prerequisites_of_calc={state_ticket, self.all_input_ports_ticket()},
+        )
 
     def get_input_port_desired_force(self):
         return self._desired_force
@@ -273,21 +294,15 @@ class ForceAdmittance(LeafSystem):
         return (self._force_error(context) - self.damping * velocity) / self.mass
 
     def _UpdateState(self, context: Context, discrete_state):
+        # Exact solution of B x'' + F x' = f~ over one period with f~ held:
+        # v1 = v + a0 g1, x1 = x + v h + a0 g2, a0 the acceleration at the start.
         m = self.num_axes
         state = self._get_state(context)
         x, v = state[:m], state[m:]
-        f_error = self._force_error(context)
-        # Exact solution of B v' + F v = f~ over one period with f~ held.
-        accel0 = (f_error - self.damping * v) / self.mass
-        dv = accel0 * self._gain
-        with np.errstate(divide="ignore", invalid="ignore"):
-            v_steady = np.where(self.damping > 0, f_error / np.where(self.damping > 0, self.damping, 1.0), 0.0)
-        dx = np.where(
-            self.damping > 0,
-            v_steady * self.period + (v - v_steady) * self._gain,
-            v * self.period + 0.5 * self.period**2 * f_error / self.mass,
+        a0 = self._acceleration_of(context, v)
+        discrete_state.set_value(
+            0, np.concatenate([x + v * self.period + a0 * self._g2, v + a0 * self._g1])
         )
-        discrete_state.set_value(0, np.concatenate([x + dx, v + dv]))
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         m = self.num_axes
@@ -303,7 +318,22 @@ class ForceAdmittance(LeafSystem):
         output.SetFromVector(self._get_state(context)[self.num_axes :])
 
     def _CalcAcceleration(self, context: Context, output: BasicVector):
-        output.SetFromVector(self._acceleration_of(context, self._get_state(context)[self.num_axes :]))
+        output.SetFromVector(
+            self._acceleration_of(context, self._get_state(context)[self.num_axes :])
+        )
+
+
+def _mass_damper_step_gains(rate: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Returns g1 = (1 - e^(-r h)) / r and g2 = (h - g1) / r per axis (r = F_c / B_c).
+
+    Their limits h and h^2 / 2 are used where r h is tiny (F_c = 0 included).
+    """
+    rh = rate * h
+    small = rh < 1e-6
+    safe = np.where(small, 1.0, rate)
+    g1 = np.where(small, h * (1.0 - rh / 2.0), -np.expm1(-rh) / safe)
+    g2 = np.where(small, h * h * (0.5 - rh / 6.0), (h - g1) / safe)
+    return g1, g2
 
 
 class ParallelComposition(LeafSystem):
@@ -342,7 +372,12 @@ class ParallelComposition(LeafSystem):
                 name = f"{source}_{quantity}"
                 self._inputs[name] = self.DeclareVectorInputPort(name, m)
         self._outputs = {
-            quantity: self.DeclareVectorOutputPort(quantity, m, self._make_sum(quantity))
+            quantity: self.DeclareVectorOutputPort(
+                quantity,
+                m,
+                self._make_sum(quantity),
+                prerequisites_of_calc={self.all_input_ports_ticket()},
+            )
             for quantity in ("pose", "velocity", "acceleration")
         }
 

@@ -8,7 +8,9 @@ The representation is singular where ``cos(theta) = 0``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 from pydrake.math import RollPitchYaw, RotationMatrix
@@ -39,19 +41,22 @@ def check_axes(axes: Sequence[str]) -> tuple[str, ...]:
     return axes
 
 
-def angles_from_rotation(R: RotationMatrix, tolerance: float = 1e-6) -> np.ndarray:
+def angles_from_rotation(R: RotationMatrix | np.ndarray, tolerance: float = 1e-6) -> np.ndarray:
     """Returns [phi, theta, psi] such that R = Rz(phi) Ry(theta) Rx(psi).
 
-    Raises AngleSingularityError where |cos(theta)| < `tolerance`.
+    theta is in [-pi/2, pi/2]; phi and psi in (-pi, pi]. Raises
+    AngleSingularityError where |cos(theta)| < `tolerance`.
     """
-    rpy = RollPitchYaw(R)
-    if abs(np.cos(rpy.pitch_angle())) < tolerance:
+    M = R.matrix() if isinstance(R, RotationMatrix) else np.asarray(R)
+    cos_theta = math.hypot(M[0, 0], M[1, 0])
+    theta = math.atan2(-M[2, 0], cos_theta)
+    if cos_theta < tolerance:
         raise AngleSingularityError(
-            f"the pose angles are singular at theta = {rpy.pitch_angle():+.6f} rad "
-            f"(cos(theta) ~ 0): phi and psi are not defined there; choose an "
-            f"orientation away from theta = +-pi/2"
+            f"the pose angles are singular at theta = {theta:+.6f} rad "
+            f"(cos(theta) = {cos_theta:.2e} ~ 0): phi and psi are not defined there; "
+            f"choose an orientation away from theta = +-pi/2"
         )
-    return np.array([rpy.yaw_angle(), rpy.pitch_angle(), rpy.roll_angle()])
+    return np.array([math.atan2(M[1, 0], M[0, 0]), theta, math.atan2(M[2, 1], M[2, 2])])
 
 
 def rotation_from_angles(angles: Sequence[float]) -> RotationMatrix:
@@ -89,6 +94,13 @@ def wrap_angle(angle):
     return np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), 2.0 * np.pi)
 
 
+def _damping_squared(s_min: float, threshold: float, max_damping: float) -> float:
+    """lambda^2 of the damped least-squares inverse: 0 above `threshold`."""
+    if s_min >= threshold:
+        return 0.0
+    return max_damping**2 * (1.0 - (s_min / threshold) ** 2)
+
+
 def damped_inverse(J: np.ndarray, threshold: float, max_damping: float) -> np.ndarray:
     """Returns the damped least-squares inverse J^T (J J^T + lambda^2 I)^-1.
 
@@ -98,12 +110,38 @@ def damped_inverse(J: np.ndarray, threshold: float, max_damping: float) -> np.nd
     gain at a singularity to 1 / (2 max_damping) instead of infinity.
     """
     U, s, Vt = np.linalg.svd(J, full_matrices=False)
-    s_min = s[-1]
-    damping2 = 0.0
-    if s_min < threshold:
-        damping2 = max_damping**2 * (1.0 - (s_min / threshold) ** 2)
+    damping2 = _damping_squared(s[-1], threshold, max_damping)
     inverse_s = s / (s * s + damping2) if damping2 > 0 else 1.0 / s
     return (Vt.T * inverse_s) @ U.T
+
+
+def damped_solve(J: np.ndarray, b: np.ndarray, threshold: float, max_damping: float) -> np.ndarray:
+    """Returns damped_inverse(J, threshold, max_damping) @ b, cheaply.
+
+    Away from singularities a square J takes one LU solve; only below the
+    threshold (or for a non-square J) is the damped normal equation solved.
+    """
+    s_min = np.linalg.svd(J, compute_uv=False)[-1]
+    damping2 = _damping_squared(s_min, threshold, max_damping)
+    if damping2 == 0.0 and J.shape[0] == J.shape[1]:
+        return np.linalg.solve(J, b)
+    JJt = J @ J.T
+    JJt[np.diag_indices_from(JJt)] += damping2
+    return J.T @ np.linalg.solve(JJt, b)
+
+
+_ORIGIN = np.zeros(3)
+
+
+class TaskKinematics(NamedTuple):
+    """The task-space kinematics at one configuration."""
+
+    x: np.ndarray
+    """The pose k(q) (m,)."""
+    J: np.ndarray
+    """The analytic Jacobian (m x n)."""
+    Jdot_v: np.ndarray | None
+    """Jdot(q, q') q' (m,), or None if not asked for."""
 
 
 class TaskSpace:
@@ -133,7 +171,9 @@ class TaskSpace:
         if not model.is_finalized():
             raise ValueError("TaskSpace needs a finalized MultibodyPlant")
         if not model.HasFrameNamed(frame):
-            names = sorted({model.get_frame(FrameIndex(i)).name() for i in range(model.num_frames())})
+            names = sorted(
+                {model.get_frame(FrameIndex(i)).name() for i in range(model.num_frames())}
+            )
             raise ValueError(f"the model has no frame {frame!r}; its frames: {', '.join(names)}")
         self.model = model
         self.frame_name = frame
@@ -159,6 +199,40 @@ class TaskSpace:
             [X_WE.translation(), angles_from_rotation(X_WE.rotation(), self.singularity_tolerance)]
         )
 
+    def kinematics(self, context: Context, with_bias: bool = True) -> TaskKinematics:
+        """Returns x, J and (if `with_bias`) Jdot q', computed together at `context`.
+
+        The frame's pose, its spatial Jacobian and the angle-rate map are
+        computed once and shared; the controllers call this once per step.
+        """
+        model, world = self.model, self.model.world_frame()
+        X_WE = self._frame.CalcPoseInWorld(context)
+        J_WE = model.CalcJacobianSpatialVelocity(
+            context, JacobianWrtVariable.kV, self._frame, _ORIGIN, world, world
+        )
+        x6 = np.empty(6)
+        x6[:3] = X_WE.translation()
+        J6 = np.empty((6, J_WE.shape[1]))
+        J6[:3] = J_WE[3:]
+        if self._uses_angles:
+            angles = angles_from_rotation(X_WE.rotation(), self.singularity_tolerance)
+            E_inv = _angle_rate_matrix_inverse(angles)
+            x6[3:] = angles
+            J6[3:] = E_inv @ J_WE[:3]
+        bias = None
+        if with_bias:
+            A_bias = model.CalcBiasSpatialAcceleration(
+                context, JacobianWrtVariable.kV, self._frame, _ORIGIN, world, world
+            )
+            b6 = np.empty(6)
+            b6[:3] = A_bias.translational()
+            if self._uses_angles:
+                rates = J6[3:] @ model.GetVelocities(context)
+                Edot = _angle_rate_matrix_dot(angles, rates)
+                b6[3:] = E_inv @ (A_bias.rotational() - Edot @ rates)
+            bias = b6[self._rows]
+        return TaskKinematics(x6[self._rows], J6[self._rows], bias)
+
     def pose(self, context: Context) -> np.ndarray:
         """Returns x = k(q), the selected components of the pose (m,)."""
         X_WE = self._frame.CalcPoseInWorld(context)
@@ -168,24 +242,9 @@ class TaskSpace:
             x6[3:] = angles_from_rotation(X_WE.rotation(), self.singularity_tolerance)
         return x6[self._rows]
 
-    def _spatial_jacobian(self, context: Context) -> np.ndarray:
-        """Returns J_WE_W (6 x n, rows [w; v]) of the frame's origin."""
-        world = self.model.world_frame()
-        return self.model.CalcJacobianSpatialVelocity(
-            context, JacobianWrtVariable.kV, self._frame, np.zeros(3), world, world
-        )
-
-    def _analytic_rows(self, context: Context, spatial: np.ndarray) -> np.ndarray:
-        """Maps a spatial quantity [angular; translational] (6, ...) to pose rates."""
-        out = np.empty((6,) + spatial.shape[1:])
-        out[:3] = spatial[3:]
-        if self._uses_angles:
-            out[3:] = _angle_rate_matrix_inverse(self._angles(context)) @ spatial[:3]
-        return out[self._rows]
-
     def jacobian(self, context: Context) -> np.ndarray:
         """Returns the analytic Jacobian J(q) = dx/dq (m x n), eq. 7.24."""
-        return self._analytic_rows(context, self._spatial_jacobian(context))
+        return self.kinematics(context, with_bias=False).J
 
     def velocity(self, context: Context) -> np.ndarray:
         """Returns x' = J(q) q' (m,), eq. 7.28."""
@@ -193,19 +252,7 @@ class TaskSpace:
 
     def bias_acceleration(self, context: Context) -> np.ndarray:
         """Returns Jdot(q, q') q' (m,): the pose acceleration at q'' = 0, eq. 7.34."""
-        world = self.model.world_frame()
-        A_bias = self.model.CalcBiasSpatialAcceleration(
-            context, JacobianWrtVariable.kV, self._frame, np.zeros(3), world, world
-        )
-        out = np.empty(6)
-        out[:3] = A_bias.translational()
-        if self._uses_angles:
-            angles = self._angles(context)
-            w = self._spatial_jacobian(context)[:3] @ self.model.GetVelocities(context)
-            E_inv = _angle_rate_matrix_inverse(angles)
-            rates = E_inv @ w
-            out[3:] = E_inv @ (A_bias.rotational() - _angle_rate_matrix_dot(angles, rates) @ rates)
-        return out[self._rows]
+        return self.kinematics(context).Jdot_v
 
     def task_force(self, context: Context, force_W: np.ndarray, torque_W: np.ndarray) -> np.ndarray:
         """Returns the task force f (m,) dual to x of a wrench applied at the frame.

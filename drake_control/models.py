@@ -54,9 +54,7 @@ def make_parser(plant: MultibodyPlant) -> Parser:
 def check_robot(robot: str) -> str:
     """Returns `robot` if it names a shipped robot, else raises ValueError."""
     if robot not in ROBOTS:
-        raise ValueError(
-            f"unknown robot {robot!r}; valid robots: {', '.join(ROBOTS)}"
-        )
+        raise ValueError(f"unknown robot {robot!r}; valid robots: {', '.join(ROBOTS)}")
     return robot
 
 
@@ -74,9 +72,7 @@ def add_robot(
         The model instance, named after the robot.
     """
     check_robot(robot)
-    (instance,) = make_parser(plant).AddModels(
-        url=f"package://drake_control/{robot}.sdf"
-    )
+    (instance,) = make_parser(plant).AddModels(url=f"package://drake_control/{robot}.sdf")
     plant.WeldFrames(
         plant.world_frame(),
         plant.GetFrameByName("base_link", instance),
@@ -98,9 +94,7 @@ def add_payload(plant: MultibodyPlant, instance: ModelInstanceIndex, mass: float
     body = plant.AddRigidBody(
         "payload",
         instance,
-        SpatialInertia(
-            mass=mass, p_PScm_E=np.zeros(3), G_SP_E=UnitInertia(0.0, 0.0, 0.0)
-        ),
+        SpatialInertia(mass=mass, p_PScm_E=np.zeros(3), G_SP_E=UnitInertia(0.0, 0.0, 0.0)),
     )
     plant.WeldFrames(
         plant.GetFrameByName(TOOL_FRAME, instance), body.body_frame(), RigidTransform()

@@ -53,9 +53,7 @@ def joint_trajectory(waypoints, segment_duration: float, hold: float = 0.0) -> P
     if hold > 0:
         breaks[1:] += hold - segment_duration
     zero = np.zeros((points.shape[1], 1))
-    return PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
-        breaks, points.T, zero, zero
-    )
+    return PiecewisePolynomial.CubicWithContinuousSecondDerivatives(breaks, points.T, zero, zero)
 
 
 def minimum_jerk(tau: float) -> tuple[float, float, float]:
@@ -183,15 +181,30 @@ class TaskTrajectorySource(LeafSystem):
     def __init__(self, path: TaskPath):
         super().__init__()
         self.path = path
+        self._last_time, self._last = None, None
         m = path.start.size
-        self._pose = self.DeclareVectorOutputPort("pose", m, self._make_calc(0))
-        self._velocity = self.DeclareVectorOutputPort("velocity", m, self._make_calc(1))
-        self._acceleration = self.DeclareVectorOutputPort("acceleration", m, self._make_calc(2))
+        time_only = {self.time_ticket()}
+        self._pose = self.DeclareVectorOutputPort(
+            "pose", m, self._make_calc(0), prerequisites_of_calc=time_only
+        )
+        self._velocity = self.DeclareVectorOutputPort(
+            "velocity", m, self._make_calc(1), prerequisites_of_calc=time_only
+        )
+        self._acceleration = self.DeclareVectorOutputPort(
+            "acceleration", m, self._make_calc(2), prerequisites_of_calc=time_only
+        )
+
+    def _evaluate(self, t: float):
+        # The outputs are a pure function of time: remember the last time's
+        # (x, x', x'') so that the three ports evaluate the path once.
+        if self._last_time != t:
+            self._last = self.path.evaluate(min(t, self.path.duration))
+            self._last_time = t
+        return self._last
 
     def _make_calc(self, order: int):
         def calc(context: Context, output: BasicVector):
-            t = min(context.get_time(), self.path.duration)
-            output.SetFromVector(self.path.evaluate(t)[order])
+            output.SetFromVector(self._evaluate(context.get_time())[order])
 
         return calc
 

@@ -41,7 +41,12 @@ class ContactForceMonitor(LeafSystem):
         self._input = self.DeclareAbstractInputPort(
             "contact_results", plant.get_contact_results_output_port().Allocate()
         )
-        self._output = self.DeclareVectorOutputPort("force_on_wall", 3, self._CalcForce)
+        self._output = self.DeclareVectorOutputPort(
+            "force_on_wall",
+            3,
+            self._CalcForce,
+            prerequisites_of_calc={self.all_input_ports_ticket()},
+        )
 
     def get_input_port(self):
         return self._input
@@ -219,7 +224,10 @@ def compute_metrics(result: Result, scenario) -> dict[str, float]:
         metrics["max_orientation_error_deg"] = float(angle_error.max())
 
     limits = plant.GetEffortUpperLimits()[
-        [int(plant.get_joint_actuator(a).input_start()) for a in plant.GetJointActuatorIndices(instance)]
+        [
+            int(plant.get_joint_actuator(a).input_start())
+            for a in plant.GetJointActuatorIndices(instance)
+        ]
     ]
     metrics["max_abs_actuation"] = float(np.abs(result.actuation).max())
     saturated = np.any(np.abs(result.actuation) >= limits * (1 - 1e-9), axis=1)

@@ -171,9 +171,16 @@ def validate(config: ScenarioConfig) -> ScenarioConfig:
             f"ScenarioConfig.control_period ({config.control_period}) must be 0 or >= "
             f"time_step ({config.time_step})"
         )
-    for name in ("natural_frequency", "damping_ratio", "payload_mass", "model_payload_mass",
-                 "admittance_damping", "slide_speed", "sensor_filter_time_constant",
-                 "sensor_noise"):
+    for name in (
+        "natural_frequency",
+        "damping_ratio",
+        "payload_mass",
+        "model_payload_mass",
+        "admittance_damping",
+        "slide_speed",
+        "sensor_filter_time_constant",
+        "sensor_noise",
+    ):
         _check_finite_number(name, getattr(config, name), minimum=0.0)
     _check_finite_number("admittance_mass", config.admittance_mass, minimum=0.0, strict=True)
     _check_finite_number("force_reference", config.force_reference)
@@ -452,7 +459,9 @@ def _task_path(config: ScenarioConfig, setup: RobotSetup, reference: str) -> Tas
         return hold
     if reference == "line":
         end = home + np.array(setup.line_offset)
-        return Sequence([hold, PointToPoint(home, end, 1.5), Hold(end, 0.5), PointToPoint(end, home, 1.5)])
+        return Sequence(
+            [hold, PointToPoint(home, end, 1.5), Hold(end, 0.5), PointToPoint(end, home, 1.5)]
+        )
     if reference == "circle":
         u, v = (np.array(d, float) for d in setup.circle_directions)
         # The circle runs through home and lies behind it (centre at home - r u
@@ -468,7 +477,18 @@ def _task_path(config: ScenarioConfig, setup: RobotSetup, reference: str) -> Tas
     if reference == "slide":
         tangent = np.array(setup.slide_direction, float)
         distance = config.slide_speed * max(config.duration - 1.5, 0.0)
-        return Sequence([Hold(home, 1.5), PointToPoint(home, home + distance * tangent, max(config.duration - 1.5, 1e-3) * 1.0)]) if distance > 0 else Hold(home)
+        return (
+            Sequence(
+                [
+                    Hold(home, 1.5),
+                    PointToPoint(
+                        home, home + distance * tangent, max(config.duration - 1.5, 1e-3) * 1.0
+                    ),
+                ]
+            )
+            if distance > 0
+            else Hold(home)
+        )
     raise AssertionError(reference)
 
 
@@ -515,7 +535,9 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
     log_period = config.time_step
 
     def log(name, port):
-        loggers[name] = builder.AddNamedSystem(f"log_{name}", VectorLogSink(port.size(), log_period))
+        loggers[name] = builder.AddNamedSystem(
+            f"log_{name}", VectorLogSink(port.size(), log_period)
+        )
         builder.Connect(port, loggers[name].get_input_port())
 
     # The reference.
@@ -564,7 +586,9 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
             )
         log("desired_state", state_source.get_output_port())
     elif spec.family == "task":
-        builder.Connect(path_source.get_output_port_pose(), controller.get_input_port_desired_pose())
+        builder.Connect(
+            path_source.get_output_port_pose(), controller.get_input_port_desired_pose()
+        )
         if isinstance(controller, TaskInverseDynamicsController):
             builder.Connect(
                 path_source.get_output_port_velocity(),
@@ -576,7 +600,9 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
             )
         log("desired_pose", path_source.get_output_port_pose())
     else:
-        sensor, admittance = _add_force_loop(builder, config, plant, robot, task, controller, path_source, log)
+        sensor, admittance = _add_force_loop(
+            builder, config, plant, robot, task, controller, path_source, log
+        )
 
     actuation = controller.get_output_port_actuation()
     if config.control_period > 0:
@@ -635,7 +661,9 @@ def _add_force_loop(builder, config, plant, robot, task, controller, path_source
             seed=config.seed,
         ),
     )
-    builder.Connect(plant.get_reaction_forces_output_port(), sensor.get_input_port_reaction_forces())
+    builder.Connect(
+        plant.get_reaction_forces_output_port(), sensor.get_input_port_reaction_forces()
+    )
     builder.Connect(plant.get_state_output_port(robot), sensor.get_input_port_estimated_state())
     f_r = np.zeros(m)
     f_r[normal_axis] = config.force_reference
@@ -655,8 +683,12 @@ def _add_force_loop(builder, config, plant, robot, task, controller, path_source
         ),
     )
     builder.Connect(desired_force.get_output_port(), admittance.get_input_port_desired_force())
-    builder.Connect(sensor.get_output_port_measured_force(), admittance.get_input_port_measured_force())
-    builder.Connect(sensor.get_output_port_measured_force(), controller.get_input_port_measured_force())
+    builder.Connect(
+        sensor.get_output_port_measured_force(), admittance.get_input_port_measured_force()
+    )
+    builder.Connect(
+        sensor.get_output_port_measured_force(), controller.get_input_port_measured_force()
+    )
 
     if direct:
         # 7.51: x_r = x_c; the pose trajectory is not used.
@@ -673,7 +705,9 @@ def _add_force_loop(builder, config, plant, robot, task, controller, path_source
                 getattr(reference, f"get_input_port_force_{quantity}")(),
             )
     builder.Connect(reference.get_output_port_pose(), controller.get_input_port_desired_pose())
-    builder.Connect(reference.get_output_port_velocity(), controller.get_input_port_desired_velocity())
+    builder.Connect(
+        reference.get_output_port_velocity(), controller.get_input_port_desired_velocity()
+    )
     builder.Connect(
         reference.get_output_port_acceleration(), controller.get_input_port_desired_acceleration()
     )
@@ -704,9 +738,11 @@ def _make_monitor(scenario: Scenario, speed_factor: float = 10.0):
         context = plant_context_of(root_context)
         x = plant.GetPositionsAndVelocities(context, instance)
         if not np.all(np.isfinite(x)):
-            problems.append(f"the robot's state became non-finite at t = {root_context.get_time():.4f} s")
+            problems.append(
+                f"the robot's state became non-finite at t = {root_context.get_time():.4f} s"
+            )
             return EventStatus.Failed(plant, problems[-1])
-        v = x[plant.num_positions(instance):]
+        v = x[plant.num_positions(instance) :]
         too_fast = np.abs(v) > speed_limit
         if np.any(too_fast):
             joint = int(np.argmax(too_fast))
@@ -750,9 +786,7 @@ def simulate(
     context = simulator.get_mutable_context()
     plant_context = scenario.plant.GetMyMutableContextFromRoot(context)
     scenario.plant.SetPositions(plant_context, scenario.robot_instance, scenario.q0)
-    scenario.plant.SetVelocities(
-        plant_context, scenario.robot_instance, np.zeros(scenario.q0.size)
-    )
+    scenario.plant.SetVelocities(plant_context, scenario.robot_instance, np.zeros(scenario.q0.size))
     if realtime:
         simulator.set_target_realtime_rate(1.0)
     monitor, problems = _make_monitor(scenario)

@@ -14,7 +14,7 @@ import numpy as np
 from pydrake.systems.framework import Context, InputPort
 
 from drake_control.controller_base import ModelBasedController, as_gain, check_positive
-from drake_control.kinematics import TaskSpace, damped_inverse
+from drake_control.kinematics import TaskSpace, damped_solve
 
 
 class _TaskController(ModelBasedController):
@@ -31,10 +31,9 @@ class _TaskController(ModelBasedController):
     def get_input_port_desired_pose(self) -> InputPort:
         return self._desired_pose
 
-    def _pose_error(self, context: Context) -> np.ndarray:
-        """Returns x~ = x_r - k(q) (eq. 7.21) at the loaded model context."""
-        x_r = self._eval(self._desired_pose, context)
-        return self.task.pose_error(x_r, self.task.pose(self._model_context))
+    def _pose_error(self, context: Context, x: np.ndarray) -> np.ndarray:
+        """Returns x~ = x_r - x (eq. 7.21), angles wrapped."""
+        return self.task.pose_error(self._eval(self._desired_pose, context), x)
 
 
 class _DampedInverse:
@@ -46,8 +45,9 @@ class _DampedInverse:
         )
         self.max_damping = float(check_positive("max_damping", max_damping, 1)[0])
 
-    def __call__(self, J: np.ndarray) -> np.ndarray:
-        return damped_inverse(J, self.singular_value_threshold, self.max_damping)
+    def solve(self, J: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Returns the damped J^-1 b."""
+        return damped_solve(J, b, self.singular_value_threshold, self.max_damping)
 
 
 class TransposedJacobianController(_TaskController):
@@ -80,8 +80,8 @@ class TransposedJacobianController(_TaskController):
 
     def _calc_actuation(self, context: Context) -> np.ndarray:
         _, v = self._eval_state(context)
-        J = self.task.jacobian(self._model_context)
-        f = self.kp * self._pose_error(context) - self.kd * (J @ v)
+        x, J, _ = self.task.kinematics(self._model_context, with_bias=False)
+        f = self.kp * self._pose_error(context, x) - self.kd * (J @ v)
         return J.T @ f
 
 
@@ -125,7 +125,8 @@ class InverseJacobianController(_TaskController):
 
     def _calc_actuation(self, context: Context) -> np.ndarray:
         _, v = self._eval_state(context)
-        q_error = self._inverse(self.task.jacobian(self._model_context)) @ self._pose_error(context)
+        x, J, _ = self.task.kinematics(self._model_context, with_bias=False)
+        q_error = self._inverse.solve(J, self._pose_error(context, x))
         return self.kp * q_error - self.kd * v
 
 
@@ -159,8 +160,8 @@ class TaskPdGravityController(_TaskController):
 
     def _calc_actuation(self, context: Context) -> np.ndarray:
         _, v = self._eval_state(context)
-        J = self.task.jacobian(self._model_context)
-        f = self.kp * self._pose_error(context) - self.kd * (J @ v)
+        x, J, _ = self.task.kinematics(self._model_context, with_bias=False)
+        f = self.kp * self._pose_error(context, x) - self.kd * (J @ v)
         return J.T @ f + self._gravity()
 
 
@@ -235,15 +236,14 @@ class TaskInverseDynamicsController(_TaskController):
 
     def _calc_actuation(self, context: Context) -> np.ndarray:
         _, v = self._eval_state(context)
-        task, model_context = self.task, self._model_context
-        J = task.jacobian(model_context)
+        x, J, Jdot_v = self.task.kinematics(self._model_context)
         velocity_error = self._eval(self._desired_velocity, context) - J @ v
         x_ddot = (
             self._eval(self._desired_acceleration, context)
             + self.kd * velocity_error
-            + self.kp * self._pose_error(context)
+            + self.kp * self._pose_error(context, x)
         )
-        y = self._inverse(J) @ (x_ddot - task.bias_acceleration(model_context))
+        y = self._inverse.solve(J, x_ddot - Jdot_v)
         u = self._inverse_dynamics(y)
         if self._measured_force is not None:
             u = u + J.T @ self._eval(self._measured_force, context)
