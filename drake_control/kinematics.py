@@ -271,10 +271,13 @@ class TaskSpace:
     # -- Operations on pose vectors -----------------------------------------
 
     def pose_error(self, x_r: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """Returns x~ = x_r - x (eq. 7.21) with angle components wrapped to (-pi, pi]."""
+        """Returns x~ = x_r - x (eq. 7.21) with angle components wrapped to (-pi, pi].
+
+        Works on single poses (m,) and on stacks of them (..., m).
+        """
         e = np.asarray(x_r, dtype=float) - np.asarray(x, dtype=float)
         if self._uses_angles:
-            e[self._is_angle] = wrap_angle(e[self._is_angle])
+            e[..., self._is_angle] = wrap_angle(e[..., self._is_angle])
         return e
 
     def solve_ik(

@@ -156,7 +156,7 @@ def _poses(task, q: np.ndarray) -> np.ndarray:
 
 def make_result(scenario, context: Context, wall_time: float) -> Result:
     """Collects the loggers of `scenario` at the end of a run into a Result."""
-    config, task = scenario.config, scenario.task
+    task = scenario.task
     n = scenario.q0.size
     m = task.num_axes
     state_log = scenario.loggers["state"].FindLog(context)
@@ -213,7 +213,7 @@ def compute_metrics(result: Result, scenario) -> dict[str, float]:
     metrics["rms_joint_error_rad"] = _rms(joint_error)
     metrics["max_joint_error_rad"] = float(joint_error.max()) if joint_error.size else 0.0
 
-    pose_error = np.array([task.pose_error(xd, x) for xd, x in zip(result.x_desired, result.x)])
+    pose_error = task.pose_error(result.x_desired, result.x)
     is_angle = np.array([a in ("phi", "theta", "psi") for a in task.axes])
     position_error = np.linalg.norm(pose_error[:, ~is_angle], axis=1) * 1e3
     metrics["rms_position_error_mm"] = _rms(position_error)

@@ -39,9 +39,7 @@ from drake_control.joint_control import (
     JointPdGravityController,
 )
 from drake_control.kinematics import AXES, TaskSpace
-from drake_control.results import ContactForceMonitor, Result, make_result
 from drake_control.models import (
-    ROBOTS,
     WallConfig,
     add_payload,
     add_robot,
@@ -58,6 +56,7 @@ from drake_control.references import (
     TaskTrajectorySource,
     joint_trajectory,
 )
+from drake_control.results import ContactForceMonitor, Result, make_result
 from drake_control.task_control import (
     InverseJacobianController,
     TaskInverseDynamicsController,
@@ -803,7 +802,7 @@ def simulate(
             if progress is not None:
                 elapsed = time.perf_counter() - start
                 progress(t, config.duration, t / elapsed if elapsed > 0 else float("inf"))
-    except RuntimeError as error:
+    except RuntimeError:
         if problems:
             raise SimulationDiverged(
                 f"{config.controller} on {config.robot}: {problems[-1]}"
