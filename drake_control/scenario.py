@@ -761,6 +761,7 @@ def simulate(
     realtime: bool = False,
     progress: Callable[[float, float, float], None] | None = None,
     progress_interval: float = 1.0,
+    disable_caching: bool = False,
 ) -> Result:
     """Runs a scenario from rest at its start configuration and returns its Result.
 
@@ -770,6 +771,8 @@ def simulate(
         realtime: run no faster than wall-clock time.
         progress: called as progress(t, duration, real_time_factor) about every
             `progress_interval` seconds of simulated time.
+        disable_caching: recompute every value on every use (slow; a check
+            that no result depends on stale cache entries).
 
     Raises:
         SimulationDiverged: the state became non-finite or joint speeds ran
@@ -783,6 +786,8 @@ def simulate(
     config = scenario.config
     simulator = Simulator(scenario.diagram)
     context = simulator.get_mutable_context()
+    if disable_caching:
+        context.DisableCaching()
     plant_context = scenario.plant.GetMyMutableContextFromRoot(context)
     scenario.plant.SetPositions(plant_context, scenario.robot_instance, scenario.q0)
     scenario.plant.SetVelocities(plant_context, scenario.robot_instance, np.zeros(scenario.q0.size))

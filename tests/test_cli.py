@@ -1,0 +1,70 @@
+"""The drake-control command: every scenario runs; bad input exits 2 with one line."""
+
+import subprocess
+import sys
+
+import pytest
+
+from drake_control import scenario_names
+from drake_control.cli import main
+
+
+@pytest.mark.parametrize("name", scenario_names())
+def test_run_each_scenario_without_meshcat(name, capsys):
+    assert main(["run", name, "--no-meshcat", "--duration", "0.2", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "rms_joint_error_rad" in out and "max_abs_actuation" in out
+
+
+def test_list_names_every_scenario(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    assert [line.split()[0] for line in out.splitlines()] == scenario_names()
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["run", "no-such-law", "--no-meshcat"], "valid scenarios: joint-pd"),
+        (["run", "joint-pd", "--robot", "puma", "--no-meshcat"], "valid robots: arm6, planar2"),
+        (["run", "joint-pd", "--duration", "-1", "--no-meshcat"], "--duration"),
+        (["compare", "everything"], "valid sections: joint, task, force"),
+        (["dance"], "invalid choice"),
+        (["run", "joint-pd", "--no-meshcat", "--csv", "/no/such/folder/x.csv"], "does not exist"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(argv, needle, capsys):
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], captured.err
+    assert "Traceback" not in captured.err
+
+
+def test_console_script_exit_status():
+    """The installed entry point behaves like main() (a real process, no traceback)."""
+    process = subprocess.run(
+        [sys.executable, "-m", "drake_control.cli", "run", "nope"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert process.returncode == 2
+    assert process.stderr.count("\n") == 1 and "valid scenarios" in process.stderr
+
+
+def test_progress_is_printed_for_long_runs_and_silenced_by_quiet(capsys):
+    argv = ["run", "joint-pd", "--robot", "planar2", "--no-meshcat", "--duration", "2.5"]
+    assert main(argv) == 0
+    assert "real time" in capsys.readouterr().err
+    assert main([*argv, "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_unreached_force_is_reported(capsys):
+    # In 0.3 s the tool, 2.5 cm before the wall, has not touched it yet.
+    argv = ["run", "force-direct", "--robot", "planar2", "--no-meshcat", "--duration", "0.3"]
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    assert "force_reached                     0" in captured.out
+    assert "the force reference of 10 N was not reached" in captured.err
