@@ -1,5 +1,6 @@
 """The drake-control command: every scenario runs; bad input exits 2 with one line."""
 
+import re
 import subprocess
 import sys
 
@@ -66,5 +67,5 @@ def test_unreached_force_is_reported(capsys):
     argv = ["run", "force-direct", "--robot", "planar2", "--no-meshcat", "--duration", "0.3"]
     assert main(argv) == 0
     captured = capsys.readouterr()
-    assert "force_reached                     0" in captured.out
+    assert re.search(r"^force_reached +0$", captured.out, re.MULTILINE)
     assert "the force reference of 10 N was not reached" in captured.err
