@@ -30,6 +30,8 @@ class AngleSingularityError(ValueError):
 
 def check_axes(axes: Sequence[str]) -> tuple[str, ...]:
     """Returns `axes` as a tuple if they are distinct names from `AXES`."""
+    if isinstance(axes, str):
+        raise ValueError(f"axes must be a sequence of names such as ('x', 'z'), not {axes!r}")
     axes = tuple(axes)
     unknown = [a for a in axes if a not in AXES]
     if unknown or not axes:
@@ -56,7 +58,10 @@ def angles_from_rotation(R: RotationMatrix | np.ndarray, tolerance: float = 1e-6
             f"(cos(theta) = {cos_theta:.2e} ~ 0): phi and psi are not defined there; "
             f"choose an orientation away from theta = +-pi/2"
         )
-    return np.array([math.atan2(M[1, 0], M[0, 0]), theta, math.atan2(M[2, 1], M[2, 2])])
+    phi, psi = math.atan2(M[1, 0], M[0, 0]), math.atan2(M[2, 1], M[2, 2])
+    return np.array(
+        [math.pi if phi == -math.pi else phi, theta, math.pi if psi == -math.pi else psi]
+    )
 
 
 def rotation_from_angles(angles: Sequence[float]) -> RotationMatrix:
@@ -123,11 +128,16 @@ def damped_solve(J: np.ndarray, b: np.ndarray, threshold: float, max_damping: fl
     """
     s_min = np.linalg.svd(J, compute_uv=False)[-1]
     damping2 = _damping_squared(s_min, threshold, max_damping)
-    if damping2 == 0.0 and J.shape[0] == J.shape[1]:
+    rows, columns = J.shape
+    if damping2 == 0.0 and rows == columns:
         return np.linalg.solve(J, b)
-    JJt = J @ J.T
-    JJt[np.diag_indices_from(JJt)] += damping2
-    return J.T @ np.linalg.solve(JJt, b)
+    if rows <= columns:
+        JJt = J @ J.T
+        JJt[np.diag_indices_from(JJt)] += damping2
+        return J.T @ np.linalg.solve(JJt, b)
+    JtJ = J.T @ J
+    JtJ[np.diag_indices_from(JtJ)] += damping2
+    return np.linalg.solve(JtJ, J.T @ b)
 
 
 _ORIGIN = np.zeros(3)

@@ -80,8 +80,9 @@ class ScenarioConfig:
 
     reference: str = ""
     """The reference motion: "" for the controller's default, or one of
-    "waypoints", "hold" (joint laws), "line", "circle", "hold" (task laws),
-    "press", "slide" (force laws)."""
+    "waypoints", "hold" (joint laws); "line" (there and back), "circle",
+    "point" (there, then rest), "hold", "position" (aim just inside the
+    nominal wall) (task laws); "press", "slide" (force laws)."""
 
     duration: float = 4.0
     """Simulated time [s]."""
@@ -317,7 +318,7 @@ def _task_inverse_dynamics(setup: _Setup):
 
 
 _JOINT_REFERENCES = ("waypoints", "hold")
-_TASK_REFERENCES = ("line", "circle", "hold", "position")
+_TASK_REFERENCES = ("line", "circle", "point", "hold", "position")
 _FORCE_REFERENCES = ("press", "slide")
 
 CONTROLLERS: dict[str, ControllerSpec] = {
@@ -461,6 +462,9 @@ def _task_path(config: ScenarioConfig, setup: RobotSetup, reference: str) -> Tas
         return Sequence(
             [hold, PointToPoint(home, end, 1.5), Hold(end, 0.5), PointToPoint(end, home, 1.5)]
         )
+    if reference == "point":
+        end = home + np.array(setup.line_offset)
+        return Sequence([hold, PointToPoint(home, end, 1.0)])
     if reference == "circle":
         u, v = (np.array(d, float) for d in setup.circle_directions)
         # The circle runs through home and lies behind it (centre at home - r u

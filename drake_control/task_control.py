@@ -10,11 +10,13 @@ gives finite torques, never NaN.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.systems.framework import Context, InputPort
 
 from drake_control.controller_base import ModelBasedController, as_gain, check_positive
-from drake_control.kinematics import TaskSpace, damped_solve
+from drake_control.kinematics import AngleSingularityError, TaskSpace, damped_solve
 
 
 class _TaskController(ModelBasedController):
@@ -26,14 +28,28 @@ class _TaskController(ModelBasedController):
         super().__init__(task.model)
         self.task = task
         self._m = task.num_axes
+        self._theta = task.axes.index("theta") if "theta" in task.axes else None
         self._desired_pose = self.DeclareVectorInputPort("desired_pose", self._m)
 
     def get_input_port_desired_pose(self) -> InputPort:
         return self._desired_pose
 
     def _pose_error(self, context: Context, x: np.ndarray) -> np.ndarray:
-        """Returns x~ = x_r - x (eq. 7.21), angles wrapped."""
-        return self.task.pose_error(self._eval(self._desired_pose, context), x)
+        """Returns x~ = x_r - x (eq. 7.21), angles wrapped.
+
+        Raises AngleSingularityError if x_r has cos(theta) ~ 0.
+        """
+        x_r = self._eval(self._desired_pose, context)
+        if (
+            self._theta is not None
+            and abs(math.cos(x_r[self._theta])) < self.task.singularity_tolerance
+        ):
+            raise AngleSingularityError(
+                f"{self.get_name()}: input port 'desired_pose' has theta = "
+                f"{x_r[self._theta]:+.6f} rad, where the pose angles are singular "
+                f"(cos(theta) ~ 0); choose a reference orientation away from theta = +-pi/2"
+            )
+        return self.task.pose_error(x_r, x)
 
 
 class _DampedInverse:

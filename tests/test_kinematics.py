@@ -19,6 +19,7 @@ from drake_control.kinematics import (
     angle_rate_matrix,
     angles_from_rotation,
     damped_inverse,
+    damped_solve,
     rotation_from_angles,
     wrap_angle,
 )
@@ -156,6 +157,8 @@ def test_angles_from_rotation_inverts_Rz_Ry_Rx():
         angles = np.array([rng.uniform(-3.1, 3.1), rng.uniform(-1.4, 1.4), rng.uniform(-3.1, 3.1)])
         recovered = angles_from_rotation(RotationMatrix(R_chapter(*angles)))
         np.testing.assert_allclose(recovered, angles, atol=1e-12)
+        # A plain 3x3 array is accepted too.
+        np.testing.assert_allclose(angles_from_rotation(R_chapter(*angles)), angles, atol=1e-12)
 
 
 def test_angles_from_rotation_of_single_axis_rotations():
@@ -273,6 +276,33 @@ def test_damped_inverse_is_continuous_at_the_threshold():
 
 
 # -- TaskSpace: pose ----------------------------------------------------------
+
+
+def damped_solve_cases():
+    rng = np.random.default_rng(9)
+    U, V = random_orthogonal(rng, 3), random_orthogonal(rng, 3)
+    yield "regular", U @ np.diag([1.5, 0.8, 0.3]) @ V.T
+    yield "near-singular", U @ np.diag([1.5, 0.8, 1e-3]) @ V.T
+    yield "singular", U @ np.diag([1.5, 0.1, 0.0]) @ V.T
+    yield "wide", rng.normal(size=(2, 6))
+
+
+@pytest.mark.parametrize(
+    "name, J", list(damped_solve_cases()), ids=lambda v: v if isinstance(v, str) else ""
+)
+def test_damped_solve_equals_damped_inverse_times_b(name, J):
+    rng = np.random.default_rng(10)
+    for _ in range(3):
+        b = rng.normal(size=J.shape[0])
+        expected = damped_inverse(J, 0.05, 0.1) @ b
+        np.testing.assert_allclose(damped_solve(J, b, 0.05, 0.1), expected, rtol=1e-9, atol=1e-12)
+
+
+def test_damped_solve_of_a_tall_jacobian_is_least_squares():
+    J = np.array([[1.0, 0.2], [0.3, 1.0], [0.5, -0.4]])
+    b = np.array([1.0, 2.0, 3.0])
+    np.testing.assert_allclose(damped_inverse(J, 0.01, 0.1) @ b, np.linalg.pinv(J) @ b)
+    np.testing.assert_allclose(damped_solve(J, b, 0.01, 0.1), np.linalg.pinv(J) @ b, rtol=1e-9)
 
 
 @pytest.mark.parametrize("robot, axes", MAIN_CASES, ids=MAIN_IDS)
@@ -406,6 +436,22 @@ def test_bias_acceleration_is_zero_at_rest():
             )
 
 
+@pytest.mark.parametrize("robot, axes", CASES, ids=CASE_IDS)
+def test_kinematics_bundles_pose_jacobian_and_bias(robot, axes):
+    plant = model(robot)
+    ts = task(robot, axes)
+    rng = np.random.default_rng(24)
+    for context, _ in random_configurations(robot, seed=24, count=2):
+        plant.SetVelocities(context, rng.normal(size=plant.num_velocities()))
+        k = ts.kinematics(context)
+        np.testing.assert_array_equal(k.x, ts.pose(context))
+        np.testing.assert_array_equal(k.J, ts.jacobian(context))
+        np.testing.assert_allclose(k.Jdot_v, ts.bias_acceleration(context), rtol=1e-14, atol=1e-15)
+        k = ts.kinematics(context, with_bias=False)
+        assert k.Jdot_v is None
+        np.testing.assert_array_equal(k.x, ts.pose(context))
+
+
 # -- TaskSpace: task force ----------------------------------------------------
 
 
@@ -491,6 +537,19 @@ def test_pose_error_follows_the_axes():
     # The planar arm has no angle axis: nothing is wrapped.
     e = task("planar2", ("x", "z")).pose_error([7.0, -7.0], [0.0, 0.0])
     np.testing.assert_allclose(e, [7.0, -7.0], atol=0)
+
+
+def test_pose_error_of_stacked_poses():
+    ts = task("arm6", AXES)
+    rng = np.random.default_rng(25)
+    x_r = rng.uniform(-np.pi, np.pi, size=(4, 6))
+    x = rng.uniform(-np.pi, np.pi, size=(4, 6))
+    e = ts.pose_error(x_r, x)
+    assert e.shape == (4, 6)
+    for i in range(4):
+        np.testing.assert_allclose(e[i], ts.pose_error(x_r[i], x[i]), atol=0)
+    np.testing.assert_allclose(e[:, :3], x_r[:, :3] - x[:, :3], atol=0)
+    np.testing.assert_allclose(e[:, 3:], wrap(x_r[:, 3:] - x[:, 3:]), atol=1e-12)
 
 
 # -- TaskSpace: inverse kinematics --------------------------------------------

@@ -1,0 +1,245 @@
+"""Task-space control, chapter 7.2: formulas, oracles and the chapter's claims in closed loop."""
+
+import numpy as np
+import pytest
+from conftest import controller_model
+from pydrake.systems.controllers import InverseDynamicsController
+
+from drake_control import (
+    AngleSingularityError,
+    InverseJacobianController,
+    TaskInverseDynamicsController,
+    TaskPdGravityController,
+    TaskSpace,
+    TransposedJacobianController,
+    build_scenario,
+    joint_gains,
+    load_scenario,
+    simulate,
+)
+from drake_control.scenario import ROBOT_SETUPS
+
+
+def _task(robot):
+    return TaskSpace(controller_model(robot), axes=ROBOT_SETUPS[robot].axes)
+
+
+def _state_near_home(robot, seed):
+    task = _task(robot)
+    setup = ROBOT_SETUPS[robot]
+    q_home = task.solve_ik(setup.home_pose, setup.ik_guess)
+    rng = np.random.default_rng(seed)
+    q = q_home + rng.uniform(-0.2, 0.2, q_home.size)
+    v = rng.uniform(-1, 1, q_home.size)
+    x_r = np.array(setup.home_pose) + rng.uniform(-0.05, 0.05, task.num_axes)
+    return task, q, v, x_r
+
+
+def _kinematics(task, q, v):
+    context = task.model.CreateDefaultContext()
+    task.model.SetPositions(context, q)
+    task.model.SetVelocities(context, v)
+    return context, task.pose(context), task.jacobian(context), task.bias_acceleration(context)
+
+
+def _fix(controller, context, **values):
+    for name, value in values.items():
+        getattr(controller, f"get_input_port_{name}")().FixValue(context, value)
+
+
+def _actuation(controller, **values):
+    context = controller.CreateDefaultContext()
+    _fix(controller, context, **values)
+    return controller.get_output_port_actuation().Eval(context)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_laws_equal_their_formulas(robot, seed):
+    task, q, v, x_r = _state_near_home(robot, seed)
+    model = task.model
+    context, x, J, _ = _kinematics(task, q, v)
+    g = -model.CalcGravityGeneralizedForces(context)
+    m, n = task.num_axes, q.size
+    kp, kd = np.linspace(100, 300, m), np.linspace(5, 20, m)
+    error = task.pose_error(x_r, x)
+    state = np.concatenate([q, v])
+    cases = [
+        (TransposedJacobianController(task, kp), J.T @ (kp * error)),
+        (TransposedJacobianController(task, kp, kd), J.T @ (kp * error - kd * (J @ v))),
+        (TaskPdGravityController(task, kp, kd), J.T @ (kp * error - kd * (J @ v)) + g),
+    ]
+    kp_joint = np.linspace(50, 150, n)
+    cases.append((InverseJacobianController(task, kp_joint), kp_joint * np.linalg.solve(J, error)))
+    for controller, expected in cases:
+        u = _actuation(controller, estimated_state=state, desired_pose=x_r)
+        np.testing.assert_allclose(u, expected, rtol=1e-10, atol=1e-9, err_msg=type(controller))
+
+
+@pytest.mark.parametrize("use_measured_force", [False, True])
+def test_task_inverse_dynamics_equals_drake_inverse_dynamics_of_its_y(robot, use_measured_force):
+    """u = B^ y + n^ (+ J^T f), y = J^-1 (x''_r + Kd x~' + Kp x~ - Jdot q') (7.40 corrected)."""
+    task, q, v, x_r = _state_near_home(robot, 11)
+    model = task.model
+    m, n = task.num_axes, q.size
+    rng = np.random.default_rng(5)
+    xd_r, xdd_r, f = rng.normal(size=m), rng.normal(size=m), rng.normal(size=m) * 10
+    kp, kd = 400.0, 40.0
+    _, x, J, Jdot_v = _kinematics(task, q, v)
+    y = np.linalg.solve(J, xdd_r + kd * (xd_r - J @ v) + kp * task.pose_error(x_r, x) - Jdot_v)
+    drake = InverseDynamicsController(model, np.zeros(n), np.zeros(n), np.zeros(n), True)
+    drake_context = drake.CreateDefaultContext()
+    drake.get_input_port_estimated_state().FixValue(drake_context, np.concatenate([q, v]))
+    drake.get_input_port_desired_state().FixValue(drake_context, np.concatenate([q, v]))
+    drake.get_input_port_desired_acceleration().FixValue(drake_context, y)
+    expected = drake.get_output_port_control().Eval(drake_context)
+    controller = TaskInverseDynamicsController(task, kp, kd, use_measured_force=use_measured_force)
+    inputs = dict(
+        estimated_state=np.concatenate([q, v]),
+        desired_pose=x_r,
+        desired_velocity=xd_r,
+        desired_acceleration=xdd_r,
+    )
+    if use_measured_force:
+        inputs["measured_force"] = f
+        expected = expected + J.T @ f
+    np.testing.assert_allclose(_actuation(controller, **inputs), expected, rtol=1e-9, atol=1e-8)
+
+
+def _settled(name, robot, **overrides):
+    scenario = build_scenario(load_scenario(name, robot=robot, reference="hold", **overrides))
+    return scenario, simulate(scenario)
+
+
+def _static_balance(scenario, result):
+    """Returns (u_law at rest, g(q) at rest, the steady pose error)."""
+    task, model = scenario.task, scenario.controller_model
+    context = model.CreateDefaultContext()
+    model.SetPositions(context, result.q[-1])
+    error = task.pose_error(result.x_desired[-1], task.pose(context))
+    J = task.jacobian(context)
+    return J, error, -model.CalcGravityGeneralizedForces(context)
+
+
+def test_transposed_jacobian_at_rest_balances_gravity_with_a_steady_error(robot):
+    """7.23 at rest: J^T Kp x~ = g(q). The virtual springs hold the arm up, so x~ != 0.
+
+    The chapter's law is pure P; a task damping term (kd, not in the chapter)
+    only shortens the settling here, it vanishes at rest.
+    """
+    kd = {"arm6": [60, 60, 60, 1, 0.01, 1], "planar2": [60, 60]}[robot]
+    scenario, result = _settled("task-transposed-jacobian", robot, kd=kd, duration=3.0)
+    J, error, g = _static_balance(scenario, result)
+    assert np.abs(result.v[-1]).max() < 5e-3, "at rest"
+    np.testing.assert_allclose(
+        J.T @ (scenario.controller.kp * error), g, atol=0.01 * np.abs(g).max()
+    )
+    sag_mm = 1e3 * np.linalg.norm(error[:3] if robot == "arm6" else error)
+    assert sag_mm > 1.0, f"a steady error remains: {sag_mm:.2f} mm"
+
+
+def test_inverse_jacobian_at_rest_balances_gravity_with_a_steady_error(robot):
+    """7.27 at rest: Kp J^-1 x~ = g(q).
+
+    A joint damping term (kd, not in the chapter), scaled to each joint's
+    inertia, only shortens the settling; it vanishes at rest.
+    """
+    setup = ROBOT_SETUPS[robot]
+    q_home = _task(robot).solve_ik(setup.home_pose, setup.ik_guess)
+    _, kd = joint_gains(controller_model(robot), q_home, 30.0, 0.7)
+    scenario, result = _settled("task-inverse-jacobian", robot, kd=list(kd), duration=3.0)
+    J, error, g = _static_balance(scenario, result)
+    assert np.abs(result.v[-1]).max() < 5e-3, "at rest"
+    np.testing.assert_allclose(
+        scenario.controller.kp * np.linalg.solve(J, error), g, atol=0.01 * np.abs(g).max()
+    )
+    assert np.linalg.norm(error) > 1e-3
+
+
+@pytest.mark.slow
+def test_pure_transposed_jacobian_law_settles_through_joint_damping(robot):
+    """Without any damping term, 7.23 comes to rest only through the joints' viscous friction."""
+    scenario, result = _settled("task-transposed-jacobian", robot, duration=12.0)
+    J, error, g = _static_balance(scenario, result)
+    assert np.abs(result.v[-1]).max() < 0.02
+    np.testing.assert_allclose(
+        J.T @ (scenario.controller.kp * error), g, atol=0.05 * np.abs(g).max()
+    )
+
+
+def test_task_pd_gravity_reaches_a_static_pose_without_steady_error(robot):
+    """7.29-7.30 (with the corrected damping sign): no steady error, bounded overshoot."""
+    result = simulate(
+        load_scenario("task-pd-gravity", robot=robot, reference="point", duration=5.5)
+    )
+    target = result.x_desired[-1]
+    final_error = task_error = np.abs(result.x[-1] - target)
+    assert final_error[:3].max() < 1e-4, f"steady position error {final_error} m"
+    assert task_error.max() < 2e-3, f"steady pose error {task_error}"
+    start = result.x_desired[0]
+    step = target - start
+    positions = [i for i, a in enumerate(result.axes) if a in "xyz"]
+    progress = (result.x[:, positions] - start[positions]) @ step[positions]
+    overshoot = progress.max() / (step[positions] @ step[positions]) - 1.0
+    assert overshoot < 0.05, f"overshoot {100 * overshoot:.1f}% along the motion"
+
+
+@pytest.mark.parametrize("reference", ["line", "circle"])
+def test_task_inverse_dynamics_tracks_with_sub_millimetre_error(robot, reference):
+    result = simulate(load_scenario("task-inverse-dynamics", robot=robot, reference=reference))
+    assert result.metrics["max_position_error_mm"] < 1.0, result.metrics
+    assert np.ptp(result.x_desired[:, 0]) + np.ptp(result.x_desired[:, 1]) > 0.1, "it moves"
+    if robot == "arm6":
+        assert result.metrics["max_orientation_error_deg"] < 0.1
+
+
+def test_task_inverse_dynamics_error_follows_its_linear_dynamics(robot):
+    """x~'' + Kd x~' + Kp x~ = 0; from rest with critical gains, x~(t) = x~0 (1 + w t) e^(-w t)."""
+    omega = 15.0
+    offset = {"arm6": [0.03, -0.03, -0.03, 0.03, 0.03, 0.03], "planar2": [0.03, -0.03]}[robot]
+    result = simulate(
+        load_scenario(
+            "task-inverse-dynamics",
+            robot=robot,
+            reference="hold",
+            duration=1.0,
+            kp=omega**2,
+            kd=2 * omega,
+            initial_offset=offset,
+        )
+    )
+    assert np.abs(result.force_contact).max() == 0.0
+    task = build_scenario(load_scenario("task-inverse-dynamics", robot=robot)).task
+    error = task.pose_error(result.x_desired, result.x)
+    t = result.t[:, None]
+    analytic = error[0] * (1 + omega * t) * np.exp(-omega * t)
+    assert np.abs(error - analytic).max() < 0.02 * np.abs(error[0]).max()
+
+
+# -- Bad input ----------------------------------------------------------------
+
+
+def test_bad_task_gains_name_the_argument():
+    task = _task("arm6")
+    with pytest.raises(ValueError, match="^kp must be a scalar or 6 numbers"):
+        TransposedJacobianController(task, [1.0, 2.0])
+    with pytest.raises(ValueError, match="^kd must be >= 0"):
+        TaskPdGravityController(task, 1.0, -1.0)
+    with pytest.raises(ValueError, match="^kp must be a scalar or 6 numbers"):
+        InverseJacobianController(task, np.ones(5))
+    with pytest.raises(ValueError, match="TaskSpace"):
+        TaskInverseDynamicsController(controller_model("arm6"), 1.0, 1.0)
+
+
+def test_reference_at_the_angle_singularity_is_an_error_that_names_it():
+    task, q, v, x_r = _state_near_home("arm6", 0)
+    x_r[4] = np.pi / 2
+    controller = TaskPdGravityController(task, 10.0, 1.0)
+    controller.set_name("pd")
+    with pytest.raises(AngleSingularityError, match="pd: input port 'desired_pose'.*theta"):
+        _actuation(controller, estimated_state=np.concatenate([q, v]), desired_pose=x_r)
+
+
+def test_measured_force_port_only_with_force_linearization():
+    task = _task("planar2")
+    with pytest.raises(RuntimeError, match="use_measured_force=True"):
+        TaskInverseDynamicsController(task, 1.0, 1.0).get_input_port_measured_force()
