@@ -37,7 +37,8 @@ class WristForceSensor(LeafSystem):
 
     On a discrete plant the reaction-force port is sampled: it reports the
     forces of the previous step, so the reading is one step old (which also
-    means no algebraic loop through the controller).
+    means no algebraic loop through the controller). Before the first step
+    the port holds zeros; the sensor then reads zero.
 
     Optional first-order low-pass (time constant `filter_time_constant`) and
     zero-mean Gaussian noise (`noise_stddev` per axis, drawn from `seed` and
@@ -148,6 +149,10 @@ class WristForceSensor(LeafSystem):
         model_context = self._model_context
         self.task.model.SetPositionsAndVelocities(model_context, x)
         F_CJc_Jc = self._reaction_forces.Eval(context)[self._joint_index]
+        if not F_CJc_Jc.get_coeffs().any():
+            # Before the plant's first step its sampled reaction forces are all
+            # zero (a stepped weld always carries at least the tool's weight).
+            return np.zeros(3), np.zeros(3)
         X_WJc = self._sensor_frame.CalcPoseInWorld(model_context)
         X_WTool = self._tool_frame.CalcPoseInWorld(model_context)
         p_WTip = self._tip_frame.CalcPoseInWorld(model_context).translation()

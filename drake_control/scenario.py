@@ -129,6 +129,10 @@ class ScenarioConfig:
     admittance_damping: float = 300.0
     """Virtual damping F_c of the force axis [N s/m] (eq. 7.48)."""
 
+    position_depth: float = 0.005
+    """How far inside the nominal face [m] the task reference "position" aims
+    (pure position control against the wall, for comparison with 7.51)."""
+
     slide_speed: float = 0.05
     """Tangential speed [m/s] of the pose trajectory of force-parallel."""
 
@@ -255,8 +259,6 @@ _HOLD = 0.5
 """Rest [s] before a reference starts to move."""
 _CIRCLE_RADIUS = 0.06
 """[m]; the circle lies behind home, away from the wall."""
-_POSITION_CONTROL_DEPTH = 0.002
-"""How far inside the nominal face [m] pure position control aims (force comparison)."""
 
 
 # --------------------------------------------------------------------------
@@ -475,7 +477,7 @@ def _task_path(config: ScenarioConfig, setup: RobotSetup, reference: str) -> Tas
     if reference == "position":
         # Pure position control against the wall: aim just inside the nominal face.
         target = home.copy()
-        target[setup.axes.index("x")] = config.wall.distance - _TIP_RADIUS + _POSITION_CONTROL_DEPTH
+        target[setup.axes.index("x")] = config.wall.distance - _TIP_RADIUS + config.position_depth
         return Sequence([hold, PointToPoint(home, target, 1.0)])
     if reference == "slide":
         tangent = np.array(setup.slide_direction, float)

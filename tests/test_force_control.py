@@ -1,0 +1,238 @@
+"""Contact-force control, chapter 7.3, against the hydroelastic wall.
+
+Ground truth is the hydroelastic contact force on the wall (ContactResults);
+the controllers only ever see the wrist sensor.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from drake_control import (
+    ForceAdmittance,
+    ParallelComposition,
+    WallConfig,
+    load_scenario,
+    simulate,
+)
+
+STEADY = 0.5  # [s] averaging window at the end of a run
+
+WALLS = {
+    "nominal wall": WallConfig(),
+    "wall 2 cm farther": WallConfig(offset=0.02),
+    "wall 1 cm nearer": WallConfig(offset=-0.01),
+    "wall 30x stiffer (glass)": WallConfig(hydroelastic_modulus=30 * 3.0e6),
+    "wall 5x softer (sponge)": WallConfig(hydroelastic_modulus=3.0e6 / 5),
+}
+
+
+def _steady(result, column=0, signal="force_contact"):
+    return float(np.mean(getattr(result, signal)[result.t >= result.t[-1] - STEADY, column]))
+
+
+@pytest.fixture(scope="module")
+def force_runs():
+    cache = {}
+
+    def run(robot, wall_name, **overrides):
+        key = (robot, wall_name, tuple(sorted(overrides.items())))
+        if key not in cache:
+            cache[key] = simulate(
+                load_scenario("force-direct", robot=robot, wall=WALLS[wall_name], **overrides)
+            )
+        return cache[key]
+
+    return run
+
+
+@pytest.mark.parametrize("wall_name", list(WALLS))
+def test_steady_contact_force_within_2_percent(robot, wall_name, force_runs):
+    result = force_runs(robot, wall_name)
+    force = _steady(result)
+    assert abs(force - 10.0) < 0.2, f"{wall_name}: steady contact force {force:.3f} N, wanted 10 N"
+
+
+def test_a_second_force_level(robot, force_runs):
+    result = force_runs(robot, "nominal wall", force_reference=25.0)
+    force = _steady(result)
+    assert abs(force - 25.0) < 0.5, f"steady contact force {force:.3f} N, wanted 25 N"
+
+
+def test_position_control_cannot_hold_the_force_where_force_control_does(robot, force_runs):
+    """The chapter's reason for force control, side by side.
+
+    Stiff pure position control (task inverse dynamics at 60 rad/s, aimed
+    inside the nominal face) is tuned to press with 10 N on the nominal wall; force control
+    (7.46-7.51) is given 10 N. Both then meet the same uncertain walls.
+    """
+    forces = {}
+    for wall_name in ("nominal wall", "wall 2 cm farther", "wall 1 cm nearer"):
+        position = simulate(
+            load_scenario(
+                "task-inverse-dynamics",
+                robot=robot,
+                reference="position",
+                position_depth=0.002,
+                natural_frequency=60.0,
+                duration=2.5,
+                wall=WALLS[wall_name],
+            )
+        )
+        forces[wall_name] = (_steady(position), _steady(force_runs(robot, wall_name)))
+    table = "; ".join(f"{k}: position {p:.2f} N, force {f:.2f} N" for k, (p, f) in forces.items())
+    position_forces = [p for p, _ in forces.values()]
+    assert forces["wall 2 cm farther"][0] < 0.1, f"position control loses contact: {table}"
+    assert forces["wall 1 cm nearer"][0] > 2.0 * forces["nominal wall"][0], table
+    assert max(position_forces) - min(position_forces) > 20.0, table
+    for wall_name, (_, force) in forces.items():
+        assert abs(force - 10.0) < 0.2, f"{wall_name}: {table}"
+
+
+def test_wrist_sensor_matches_ground_truth_and_reads_positive_when_pushing(robot, force_runs):
+    result = force_runs(robot, "nominal wall")
+    measured, truth = _steady(result, signal="force_measured"), _steady(result)
+    assert measured > 0 and truth > 0, "pushing into the wall (+x) reads positive"
+    assert abs(measured - truth) < 0.03 * truth, f"sensor {measured:.4f} N vs contact {truth:.4f} N"
+    # In free space (before contact) the sensor reads zero: the tool's weight
+    # is removed. (Over the first 20 ms it reads the tool's inertia, m a, as
+    # the admittance starts the approach at 5 m/s^2: the model neglects it.)
+    free = (result.t > 0.05) & (result.t < 0.2)
+    assert np.abs(result.force_contact[free]).max() == 0.0
+    assert np.abs(result.force_measured[free]).max() < 0.05
+
+
+def test_parallel_composition_slides_while_pressing(robot):
+    result = simulate(load_scenario("force-parallel", robot=robot))
+    sliding = result.t > 1.6
+    assert (
+        np.ptp(result.x_trajectory[:, result.axes.index("z" if robot == "planar2" else "y")]) > 0.1
+    )
+    error_mm = result.metrics["max_tangential_error_mm"]
+    assert error_mm < 3.0, f"tangential tracking error {error_mm:.3f} mm"
+    force = result.force_contact[sliding, 0]
+    assert np.abs(force - 10.0).max() < 1.0, (
+        f"force while sliding {force.min():.2f}..{force.max():.2f} N"
+    )
+
+
+def test_direct_force_control_does_not_follow_the_tangential_trajectory(robot):
+    """After 7.51: x_r = x_c, the pose is set by the force error alone."""
+    result = simulate(load_scenario("force-direct", robot=robot, reference="slide", duration=4.0))
+    error_mm = result.metrics["max_tangential_error_mm"]
+    assert error_mm > 50.0, f"direct force control followed the slide to {error_mm:.1f} mm"
+    assert abs(_steady(result) - 10.0) < 0.2
+
+
+# -- The admittance and the composition on their own ---------------------------------
+
+
+def _admittance_response(period, mass=2.0, damping=30.0, f_r=10.0, f=4.0, T=0.5):
+    builder = DiagramBuilder()
+    admittance = builder.AddSystem(ForceAdmittance(1, mass, damping, period=period))
+    desired = builder.AddSystem(ConstantVectorSource([f_r]))
+    measured = builder.AddSystem(ConstantVectorSource([f]))
+    builder.Connect(desired.get_output_port(), admittance.get_input_port_desired_force())
+    builder.Connect(measured.get_output_port(), admittance.get_input_port_measured_force())
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(T)
+    context = admittance.GetMyContextFromRoot(simulator.get_context())
+    x = admittance.get_output_port_pose().Eval(context)[0]
+    v = admittance.get_output_port_velocity().Eval(context)[0]
+    a = admittance.get_output_port_acceleration().Eval(context)[0]
+    return x, v, a
+
+
+def _mass_damper(t, mass=2.0, damping=30.0, force=6.0):
+    rate = damping / mass
+    x = force / damping * t - force * mass / damping**2 * (1 - np.exp(-rate * t))
+    v = force / damping * (1 - np.exp(-rate * t))
+    return x, v, (force - damping * v) / mass
+
+
+@pytest.mark.parametrize("period", [1e-3, 0.0], ids=["discrete", "continuous"])
+def test_admittance_is_the_mass_damper_of_7_48(period):
+    """B_c x'' + F_c x' = f_r - f from rest: the discrete state is its exact sampled solution."""
+    # The exact step, or the error-controlled integrator's accuracy; scaled by
+    # f~/F_c = 0.2 m/s and f~/B_c = 3 m/s^2.
+    tolerance = 1e-12 if period else 1e-3
+    scales = (0.2, 0.2, 3.0)
+    for actual, expected, scale in zip(
+        _admittance_response(period), _mass_damper(0.5), scales, strict=True
+    ):
+        assert abs(actual - expected) < tolerance * scale
+
+
+def test_admittance_without_damping_integrates_twice():
+    x, v, a = _admittance_response(1e-3, damping=0.0, T=0.5)
+    assert (x, v, a) == pytest.approx((0.5 * 3.0 * 0.25, 3.0 * 0.5, 3.0), rel=1e-12)
+
+
+def test_admittance_holds_unselected_axes_at_their_initial_pose():
+    admittance = ForceAdmittance(2, 1.0, 10.0, selection=[True, False], initial_pose=[0.1, 0.2])
+    context = admittance.CreateDefaultContext()
+    admittance.get_input_port_desired_force().FixValue(context, [5.0, 5.0])
+    admittance.get_input_port_measured_force().FixValue(context, [0.0, 0.0])
+    simulator = Simulator(admittance, context)
+    simulator.AdvanceTo(0.2)
+    pose = admittance.get_output_port_pose().Eval(context)
+    assert pose[0] > 0.1 and pose[1] == 0.2
+
+
+@pytest.mark.parametrize(
+    "mass, damping, match",
+    [
+        (0.0, 1.0, "mass must be > 0"),
+        (-1.0, 1.0, "mass"),
+        (np.nan, 1.0, "mass"),
+        (1.0, -1.0, "damping must be >= 0"),
+        (1.0, np.inf, "damping must be finite"),
+    ],
+)
+def test_admittance_rejects_bad_mass_and_damping(mass, damping, match):
+    with pytest.raises(ValueError, match=match):
+        ForceAdmittance(1, mass, damping)
+
+
+def test_parallel_composition_sums_references():
+    composition = ParallelComposition(3)
+    context = composition.CreateDefaultContext()
+    rng = np.random.default_rng(0)
+    values = {}
+    for source in ("desired", "force"):
+        for quantity in ("pose", "velocity", "acceleration"):
+            values[source, quantity] = rng.normal(size=3)
+            port = getattr(composition, f"get_input_port_{source}_{quantity}")()
+            port.FixValue(context, values[source, quantity])
+    for quantity in ("pose", "velocity", "acceleration"):
+        out = getattr(composition, f"get_output_port_{quantity}")().Eval(context)
+        np.testing.assert_array_equal(out, values["desired", quantity] + values["force", quantity])
+
+
+def test_sensor_noise_is_seeded_and_filtered():
+    base = dict(robot="planar2", duration=1.5)
+    noisy = simulate(load_scenario("force-direct", sensor_noise=0.5, seed=3, **base))
+    again = simulate(load_scenario("force-direct", sensor_noise=0.5, seed=3, **base))
+    other = simulate(load_scenario("force-direct", sensor_noise=0.5, seed=4, **base))
+    filtered = simulate(
+        load_scenario(
+            "force-direct", sensor_noise=0.5, seed=3, sensor_filter_time_constant=0.01, **base
+        )
+    )
+    free = noisy.t < 0.2
+    assert np.array_equal(noisy.force_measured, again.force_measured)
+    assert not np.array_equal(noisy.force_measured, other.force_measured)
+    raw_std = noisy.force_measured[free, 0].std()
+    assert 0.4 < raw_std < 0.6, f"noise std {raw_std:.3f} N, configured 0.5 N"
+    assert filtered.force_measured[free, 0].std() < 0.5 * raw_std
+
+
+def test_wall_config_round_trips_through_replace():
+    config = load_scenario("force-direct", robot="planar2")
+    moved = dataclasses.replace(config, wall=dataclasses.replace(config.wall, offset=0.01))
+    assert moved.wall.surface_x == pytest.approx(config.wall.distance + 0.01)
