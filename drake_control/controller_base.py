@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import MultibodyForces
-from pydrake.systems.framework import BasicVector, Context, InputPort, LeafSystem
+from pydrake.systems.framework import BasicVector, Context, InputPort, LeafSystem, PortDataType
 
 
 def as_gain(name: str, value, size: int) -> np.ndarray:
@@ -36,15 +36,35 @@ def check_positive(name: str, value, size: int) -> np.ndarray:
     return vector
 
 
-def eval_finite(system: LeafSystem, port: InputPort, context: Context) -> np.ndarray:
-    """Evaluates `port`; raises ValueError naming the system and the port if not finite."""
-    value = port.Eval(context)
-    if not np.isfinite(value).all():
-        raise ValueError(
-            f"{system.get_name()}: input port '{port.get_name()}' is not finite: "
-            f"{np.asarray(value).tolist()}"
-        )
-    return value
+def raise_for_non_finite_inputs(system: LeafSystem, context: Context):
+    """Raises ValueError naming `system` and its first vector input port that is not finite."""
+    for i in range(system.num_input_ports()):
+        port = system.get_input_port(i)
+        if port.get_data_type() != PortDataType.kVectorValued or not port.HasValue(context):
+            continue
+        value = port.Eval(context)
+        if not np.isfinite(value).all():
+            raise ValueError(
+                f"{system.get_name()}: input port '{port.get_name()}' is not finite: "
+                f"{np.asarray(value).tolist()}"
+            )
+
+
+def check_finite(system: LeafSystem, context: Context, what: str, compute):
+    """Returns compute() if it is finite; else raises ValueError saying why.
+
+    One check of the result per evaluation, instead of one per input: only
+    when the result is not finite (or the linear algebra failed on it) are
+    the inputs searched for the non-finite one, which the error then names.
+    """
+    try:
+        value = compute()
+        if np.isfinite(value).all():
+            return value
+    except np.linalg.LinAlgError:
+        pass
+    raise_for_non_finite_inputs(system, context)
+    raise ValueError(f"{system.get_name()}: {what} is not finite although every input is")
 
 
 class ModelBasedController(LeafSystem):
@@ -52,8 +72,9 @@ class ModelBasedController(LeafSystem):
 
     It declares the input ``estimated_state`` ([q; v], 2n) and the output
     ``actuation`` (n), holds the controller's own model of the robot (the
-    chapter's hatted model) with one scratch context, and checks that every
-    input is finite. Subclasses declare their other inputs and implement
+    chapter's hatted model) with one scratch context, and never outputs a
+    non-finite actuation: it raises an error naming the non-finite input.
+    Subclasses declare their other inputs and implement
     ``_calc_actuation(context) -> u``.
     """
 
@@ -96,12 +117,9 @@ class ModelBasedController(LeafSystem):
     def get_output_port_actuation(self):
         return self._actuation
 
-    def _eval(self, port: InputPort, context: Context) -> np.ndarray:
-        return eval_finite(self, port, context)
-
     def _eval_state(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
         """Returns (q, v) from ``estimated_state`` and loads them into the model context."""
-        x = self._eval(self._estimated_state, context)
+        x = self._estimated_state.Eval(context)
         self._model.SetPositionsAndVelocities(self._model_context, x)
         return x[: self._n], x[self._n :]
 
@@ -120,7 +138,7 @@ class ModelBasedController(LeafSystem):
         return self._model.CalcInverseDynamics(self._model_context, vdot, self._forces)
 
     def _CalcActuation(self, context: Context, output: BasicVector):
-        tau = self._calc_actuation(context)
+        tau = check_finite(self, context, "the actuation", lambda: self._calc_actuation(context))
         output.SetFromVector(self._actuation_from_generalized @ tau)
 
     def _calc_actuation(self, context: Context) -> np.ndarray:

@@ -13,7 +13,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
-from drake_control.controller_base import as_gain, check_positive, eval_finite
+from drake_control.controller_base import as_gain, check_finite, check_positive
 from drake_control.kinematics import TaskSpace
 from drake_control.models import SENSOR_JOINT
 
@@ -145,7 +145,7 @@ class WristForceSensor(LeafSystem):
 
     def _environment_wrench(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
         """Returns (torque_W, force_W) that the tool exerts on the environment, at the tip."""
-        x = eval_finite(self, self._estimated_state, context)
+        x = self._estimated_state.Eval(context)
         model_context = self._model_context
         self.task.model.SetPositionsAndVelocities(model_context, x)
         F_CJc_Jc = self._reaction_forces.Eval(context)[self._joint_index]
@@ -166,8 +166,11 @@ class WristForceSensor(LeafSystem):
         return torque_W, force_W + weight_W
 
     def _raw_reading(self, context: Context) -> np.ndarray:
-        torque_W, force_W = self._environment_wrench(context)
-        return self.task.task_force(self._model_context, force_W, torque_W)
+        def reading():
+            torque_W, force_W = self._environment_wrench(context)
+            return self.task.task_force(self._model_context, force_W, torque_W)
+
+        return check_finite(self, context, "the measured force", reading)
 
     def _CalcMeasuredForce(self, context: Context, output: BasicVector):
         output.SetFromVector(self._raw_reading(context))
@@ -291,9 +294,17 @@ class ForceAdmittance(LeafSystem):
         return self._acceleration
 
     def _force_error(self, context: Context) -> np.ndarray:
-        f_r = eval_finite(self, self._desired_force, context)
-        f = eval_finite(self, self._measured_force, context)
-        return np.where(self.selection, f_r - f, 0.0)
+        """Returns f~ = f_r - f (eq. 7.47) on the selected axes, 0 on the others."""
+        return check_finite(
+            self,
+            context,
+            "the force error",
+            lambda: np.where(
+                self.selection,
+                self._desired_force.Eval(context) - self._measured_force.Eval(context),
+                0.0,
+            ),
+        )
 
     def _acceleration_of(self, context: Context, velocity: np.ndarray) -> np.ndarray:
         return (self._force_error(context) - self.damping * velocity) / self.mass
@@ -391,7 +402,9 @@ class ParallelComposition(LeafSystem):
 
         def calc(context: Context, output: BasicVector):
             output.SetFromVector(
-                eval_finite(self, desired, context) + eval_finite(self, force, context)
+                check_finite(
+                    self, context, quantity, lambda: desired.Eval(context) + force.Eval(context)
+                )
             )
 
         return calc

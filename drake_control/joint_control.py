@@ -22,7 +22,7 @@ class _JointController(ModelBasedController):
         return self._desired_state
 
     def _eval_desired(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
-        x_r = self._eval(self._desired_state, context)
+        x_r = self._desired_state.Eval(context)
         return x_r[: self._n], x_r[self._n :]
 
 
@@ -53,7 +53,7 @@ class JointPdController(_JointController):
         self.use_reference_velocity = bool(use_reference_velocity)
 
     def _calc_actuation(self, context: Context) -> np.ndarray:
-        x = self._eval(self._estimated_state, context)
+        x = self._estimated_state.Eval(context)
         q, v = x[: self._n], x[self._n :]
         q_r, v_r = self._eval_desired(context)
         velocity_error = (v_r - v) if self.use_reference_velocity else -v
@@ -119,6 +119,6 @@ class JointInverseDynamicsController(_JointController):
     def _calc_actuation(self, context: Context) -> np.ndarray:
         q, v = self._eval_state(context)
         q_r, v_r = self._eval_desired(context)
-        a_r = self._eval(self._desired_acceleration, context)
+        a_r = self._desired_acceleration.Eval(context)
         y = a_r + self.kp * (q_r - q) + self.kd * (v_r - v)
         return self._inverse_dynamics(y)

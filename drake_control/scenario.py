@@ -22,7 +22,7 @@ from pydrake.multibody.plant import (
     MultibodyPlantConfig,
 )
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import (
     ConstantVectorSource,
     TrajectorySource,
@@ -731,34 +731,58 @@ class SimulationDiverged(RuntimeError):
     """The simulation left the physically meaningful range; says when and what."""
 
 
-def _make_monitor(scenario: Scenario, speed_factor: float = 10.0):
-    plant = scenario.plant
-    plant_context_of = plant.GetMyContextFromRoot
-    instance = scenario.robot_instance
-    speed_limit = speed_factor * np.abs(plant.GetVelocityUpperLimits())
-    speed_limit[~np.isfinite(speed_limit)] = 1e3
-    problems: list[str] = []
+class _HealthCheck:
+    """Says what is physically wrong with the simulated robot's state, if anything.
 
-    def monitor(root_context):
-        context = plant_context_of(root_context)
-        x = plant.GetPositionsAndVelocities(context, instance)
-        if not np.all(np.isfinite(x)):
-            problems.append(
-                f"the robot's state became non-finite at t = {root_context.get_time():.4f} s"
-            )
-            return EventStatus.Failed(plant, problems[-1])
-        v = x[plant.num_positions(instance) :]
-        too_fast = np.abs(v) > speed_limit
-        if np.any(too_fast):
+    Checked every `CHECK_INTERVAL` of simulated time (not every step: a
+    Python monitor per step would cost as much as a controller).
+    """
+
+    speed_factor = 10.0
+    """Joint speeds beyond this many times their limits mean an unstable loop."""
+    max_penetration = 0.02
+    """[m] deeper than this into the wall means the contact has failed."""
+
+    def __init__(self, scenario: Scenario):
+        plant = scenario.plant
+        self._plant, self._instance = plant, scenario.robot_instance
+        starts = [
+            plant.get_joint(j).velocity_start()
+            for j in plant.GetJointIndices(scenario.robot_instance)
+            if plant.get_joint(j).num_velocities() == 1
+        ]
+        limits = np.abs(plant.GetVelocityUpperLimits())[starts]
+        self._speed_limit = np.where(np.isfinite(limits), self.speed_factor * limits, 1e3)
+        self._tip = plant.GetFrameByName("tool_tip", scenario.robot_instance)
+        self._surface_x = scenario.config.wall.surface_x
+        self._n = scenario.q0.size
+
+    def __call__(self, root_context) -> str | None:
+        plant = self._plant
+        context = plant.GetMyContextFromRoot(root_context)
+        t = root_context.get_time()
+        x = plant.GetPositionsAndVelocities(context, self._instance)
+        if not np.isfinite(x).all():
+            return f"the robot's state became non-finite by t = {t:.3f} s"
+        v = x[self._n :]
+        too_fast = np.abs(v) > self._speed_limit
+        if too_fast.any():
             joint = int(np.argmax(too_fast))
-            problems.append(
-                f"joint {joint} reached {v[joint]:.3g} rad/s, {speed_factor:g} times its speed "
-                f"limit, at t = {root_context.get_time():.4f} s: the loop is unstable"
+            return (
+                f"joint {joint} reached {v[joint]:.3g} rad/s, more than {self.speed_factor:g} "
+                f"times its speed limit, by t = {t:.3f} s: the loop is unstable"
             )
-            return EventStatus.Failed(plant, problems[-1])
-        return EventStatus.Succeeded()
+        depth = self._tip.CalcPoseInWorld(context).translation()[0] + _TIP_RADIUS - self._surface_x
+        if depth > self.max_penetration:
+            return (
+                f"the tool tip is {100 * depth:.1f} cm inside the wall (more than "
+                f"{100 * self.max_penetration:g} cm) by t = {t:.3f} s: the contact has failed"
+            )
+        return None
 
-    return monitor, problems
+
+CHECK_INTERVAL = 0.01
+"""[s] of simulated time between health checks of a running simulation."""
 
 
 def simulate(
@@ -781,8 +805,9 @@ def simulate(
             that no result depends on stale cache entries).
 
     Raises:
-        SimulationDiverged: the state became non-finite or joint speeds ran
-            far past their limits (the message says when and what).
+        SimulationDiverged: the state became non-finite, joint speeds ran far
+            past their limits or the tool went deep into the wall (checked every
+            `CHECK_INTERVAL`; the message says when and what).
     """
     scenario = (
         config_or_scenario
@@ -799,25 +824,27 @@ def simulate(
     scenario.plant.SetVelocities(plant_context, scenario.robot_instance, np.zeros(scenario.q0.size))
     if realtime:
         simulator.set_target_realtime_rate(1.0)
-    monitor, problems = _make_monitor(scenario)
-    simulator.set_monitor(monitor)
+    check = _HealthCheck(scenario)
     simulator.Initialize()
 
     start = time.perf_counter()
-    t = 0.0
-    step = progress_interval if progress is not None else config.duration
-    try:
-        while t < config.duration - 1e-12:
-            t = min(t + step, config.duration)
+    t, next_report = 0.0, progress_interval
+    while t < config.duration - 1e-12:
+        t = min(t + CHECK_INTERVAL, config.duration)
+        try:
             simulator.AdvanceTo(t)
-            if progress is not None:
-                elapsed = time.perf_counter() - start
-                progress(t, config.duration, t / elapsed if elapsed > 0 else float("inf"))
-    except RuntimeError:
-        if problems:
+        except RuntimeError as error:
+            problem = check(context) or f"the simulation failed: {' '.join(str(error).split())}"
             raise SimulationDiverged(
-                f"{config.controller} on {config.robot}: {problems[-1]}"
+                f"{config.controller} on {config.robot} near t = {context.get_time():.3f} s: "
+                f"{problem}"
             ) from None
-        raise
+        problem = check(context)
+        if problem:
+            raise SimulationDiverged(f"{config.controller} on {config.robot}: {problem}")
+        if progress is not None and (t >= next_report - 1e-12 or t >= config.duration - 1e-12):
+            next_report += progress_interval
+            elapsed = time.perf_counter() - start
+            progress(t, config.duration, t / elapsed if elapsed > 0 else float("inf"))
     wall_time = time.perf_counter() - start
     return make_result(scenario, simulator.get_context(), wall_time)

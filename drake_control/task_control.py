@@ -39,7 +39,7 @@ class _TaskController(ModelBasedController):
 
         Raises AngleSingularityError if x_r has cos(theta) ~ 0.
         """
-        x_r = self._eval(self._desired_pose, context)
+        x_r = self._desired_pose.Eval(context)
         if (
             self._theta is not None
             and abs(math.cos(x_r[self._theta])) < self.task.singularity_tolerance
@@ -253,14 +253,14 @@ class TaskInverseDynamicsController(_TaskController):
     def _calc_actuation(self, context: Context) -> np.ndarray:
         _, v = self._eval_state(context)
         x, J, Jdot_v = self.task.kinematics(self._model_context)
-        velocity_error = self._eval(self._desired_velocity, context) - J @ v
+        velocity_error = self._desired_velocity.Eval(context) - J @ v
         x_ddot = (
-            self._eval(self._desired_acceleration, context)
+            self._desired_acceleration.Eval(context)
             + self.kd * velocity_error
             + self.kp * self._pose_error(context, x)
         )
         y = self._inverse.solve(J, x_ddot - Jdot_v)
         u = self._inverse_dynamics(y)
         if self._measured_force is not None:
-            u = u + J.T @ self._eval(self._measured_force, context)
+            u = u + J.T @ self._measured_force.Eval(context)
         return u
