@@ -6,8 +6,6 @@ The robots and the wall live in ``models/`` (a ROS package named
 built wheel alike.
 """
 
-from __future__ import annotations
-
 import dataclasses
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -58,8 +56,22 @@ def check_robot(robot: str) -> str:
     return robot
 
 
+def _scaled_sdf(robot: str, mass_scale: float) -> str:
+    """Returns the robot's SDF with every link's mass and inertia times `mass_scale`."""
+    ET.register_namespace("drake", _DRAKE_NS)
+    tree = ET.parse(models_dir() / f"{robot}.sdf")
+    for inertial in tree.iter("inertial"):
+        for element in [inertial.find("mass"), *inertial.find("inertia")]:
+            element.text = repr(float(element.text) * mass_scale)
+    return ET.tostring(tree.getroot(), encoding="unicode")
+
+
 def add_robot(
-    plant: MultibodyPlant, robot: str, X_WB: RigidTransform | None = None
+    plant: MultibodyPlant,
+    robot: str,
+    X_WB: RigidTransform | None = None,
+    *,
+    mass_scale: float = 1.0,
 ) -> ModelInstanceIndex:
     """Adds `robot` ("arm6" or "planar2") to `plant`, base welded to world.
 
@@ -67,12 +79,20 @@ def add_robot(
         plant: an unfinalized plant.
         robot: one of `ROBOTS`.
         X_WB: pose of the robot's base in world (identity by default).
+        mass_scale: factor on every link's mass and inertia (a model error).
 
     Returns:
         The model instance, named after the robot.
     """
     check_robot(robot)
-    (instance,) = make_parser(plant).AddModels(url=f"package://drake_control/{robot}.sdf")
+    mass_scale = float(mass_scale)
+    if not (np.isfinite(mass_scale) and mass_scale > 0):
+        raise ValueError(f"mass_scale must be finite and > 0, got {mass_scale}")
+    parser = make_parser(plant)
+    if mass_scale == 1.0:
+        (instance,) = parser.AddModels(url=f"package://drake_control/{robot}.sdf")
+    else:
+        (instance,) = parser.AddModelsFromString(_scaled_sdf(robot, mass_scale), "sdf")
     plant.WeldFrames(
         plant.world_frame(),
         plant.GetFrameByName("base_link", instance),
@@ -102,15 +122,18 @@ def add_payload(plant: MultibodyPlant, instance: ModelInstanceIndex, mass: float
     return body
 
 
-def make_controller_model(robot: str, *, payload_mass: float = 0.0) -> MultibodyPlant:
+def make_controller_model(
+    robot: str, *, payload_mass: float = 0.0, mass_scale: float = 1.0
+) -> MultibodyPlant:
     """Returns the controller's own model of `robot` (the chapter's hatted model).
 
     A finalized, continuous MultibodyPlant of the robot alone, with gravity,
     joint damping and, if `payload_mass` > 0, a point mass [kg] at
-    ``tool_tip``. It has no scene graph and no wall.
+    ``tool_tip``; `mass_scale` multiplies every link's mass and inertia (a
+    model error). It has no scene graph and no wall.
     """
     model = MultibodyPlant(time_step=0.0)
-    instance = add_robot(model, robot)
+    instance = add_robot(model, robot, mass_scale=mass_scale)
     add_payload(model, instance, payload_mass)
     model.Finalize()
     return model

@@ -6,14 +6,12 @@ hydroelastic contact, the controller with its own model, the reference, the
 loggers, optionally MeshCat), and `simulate` runs it into a `Result`.
 """
 
-from __future__ import annotations
-
 import dataclasses
 import time
 from collections.abc import Callable
 
 import numpy as np
-from pydrake.common.yaml import yaml_load_typed
+from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
 from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
 from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
 from pydrake.multibody.plant import (
@@ -94,11 +92,11 @@ class ScenarioConfig:
     """Controller sampling period [s]; 0 means every plant step. Otherwise the
     actuation is sampled and held (a digital controller with a DAC)."""
 
-    kp: float | list[float] | None = None
+    kp: list[float] | float | int | None = None
     """Position gains (scalar or one per joint/axis); None: derived from
     `natural_frequency` and the robot's inertia."""
 
-    kd: float | list[float] | None = None
+    kd: list[float] | float | int | None = None
     """Velocity gains; None: derived from `natural_frequency`, `damping_ratio`."""
 
     natural_frequency: float = 0.0
@@ -116,6 +114,9 @@ class ScenarioConfig:
 
     model_payload_mass: float = 0.0
     """A payload [kg] that the controller's model believes the robot carries."""
+
+    model_mass_scale: float = 1.0
+    """Factor on every link's mass and inertia in the controller's model (1: exact)."""
 
     initial_offset: list[float] = dataclasses.field(default_factory=list)
     """Joint offset [rad] added to the start configuration (n numbers or empty)."""
@@ -187,6 +188,7 @@ def validate(config: ScenarioConfig) -> ScenarioConfig:
     ):
         _check_finite_number(name, getattr(config, name), minimum=0.0)
     _check_finite_number("admittance_mass", config.admittance_mass, minimum=0.0, strict=True)
+    _check_finite_number("model_mass_scale", config.model_mass_scale, minimum=0.0, strict=True)
     _check_finite_number("force_reference", config.force_reference)
     if not isinstance(config.wall, WallConfig):
         raise ValueError(f"ScenarioConfig.wall must be a WallConfig, got {config.wall!r}")
@@ -278,41 +280,41 @@ class ControllerSpec:
 
 
 def _pd(use_reference_velocity: bool):
-    def make(setup: _Setup):
+    def make(setup: "_Setup"):
         kp, kd = setup.gains(joint_gains(setup.model, setup.q0, *setup.bandwidth()))
         return JointPdController(setup.model, kp, kd, use_reference_velocity)
 
     return make
 
 
-def _pd_gravity(setup: _Setup):
+def _pd_gravity(setup: "_Setup"):
     kp, kd = setup.gains(joint_gains(setup.model, setup.q0, *setup.bandwidth()))
     return JointPdGravityController(setup.model, kp, kd)
 
 
-def _joint_inverse_dynamics(setup: _Setup):
+def _joint_inverse_dynamics(setup: "_Setup"):
     kp, kd = setup.gains(unit_gains(setup.model.num_velocities(), *setup.bandwidth()))
     return JointInverseDynamicsController(setup.model, kp, kd)
 
 
-def _transposed_jacobian(setup: _Setup):
+def _transposed_jacobian(setup: "_Setup"):
     kp, _ = setup.gains(
         task_gains(setup.task, setup.q0, *setup.bandwidth(), inertia="task"), uses_kd=False
     )
     return TransposedJacobianController(setup.task, kp, setup.config.kd or 0.0)
 
 
-def _inverse_jacobian(setup: _Setup):
+def _inverse_jacobian(setup: "_Setup"):
     kp, _ = setup.gains(joint_gains(setup.model, setup.q0, *setup.bandwidth()), uses_kd=False)
     return InverseJacobianController(setup.task, kp, setup.config.kd or 0.0)
 
 
-def _task_pd_gravity(setup: _Setup):
+def _task_pd_gravity(setup: "_Setup"):
     kp, kd = setup.gains(task_gains(setup.task, setup.q0, *setup.bandwidth()))
     return TaskPdGravityController(setup.task, kp, kd)
 
 
-def _task_inverse_dynamics(setup: _Setup):
+def _task_inverse_dynamics(setup: "_Setup"):
     kp, kd = setup.gains(unit_gains(setup.task.num_axes, *setup.bandwidth()))
     return TaskInverseDynamicsController(
         setup.task, kp, kd, use_measured_force=setup.spec.family == "force"
@@ -396,12 +398,29 @@ def load_scenario(name: str, **overrides) -> ScenarioConfig:
 
 
 def load_scenario_file(filename: str) -> ScenarioConfig:
-    """Loads a ScenarioConfig from a YAML file; unknown keys and wrong types are errors."""
+    """Loads a ScenarioConfig from a YAML file (`yaml_load_typed`).
+
+    Fields the file leaves out keep their defaults. An unknown key or a value
+    of the wrong type is a ValueError that names the key.
+    """
     try:
         config = yaml_load_typed(schema=ScenarioConfig, filename=filename)
-    except RuntimeError as error:
-        raise ValueError(f"{filename}: {error}") from None
+    except (RuntimeError, ValueError, TypeError) as error:
+        raise ValueError(f"{filename}: {_yaml_culprit(filename)}{error}") from None
     return validate(config)
+
+
+def _yaml_culprit(filename: str) -> str:
+    """Returns "key 'K': " for the first top-level key of `filename` that fails alone."""
+    raw = yaml_load(filename=filename)
+    if not isinstance(raw, dict):
+        return ""
+    for key, value in raw.items():
+        try:
+            yaml_load_typed(schema=ScenarioConfig, data=yaml_dump({key: value}))
+        except (RuntimeError, ValueError, TypeError):
+            return f"key {key!r}: "
+    return ""
 
 
 # --------------------------------------------------------------------------
@@ -531,7 +550,9 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
     add_wall(plant, config.wall)
     plant.Finalize()
 
-    model = make_controller_model(config.robot, payload_mass=config.model_payload_mass)
+    model = make_controller_model(
+        config.robot, payload_mass=config.model_payload_mass, mass_scale=config.model_mass_scale
+    )
     task = TaskSpace(model, axes=robot_setup.axes)
     home_q = task.solve_ik(robot_setup.home_pose, robot_setup.ik_guess)
     n = model.num_positions()
