@@ -122,7 +122,20 @@ def format_metrics(metrics: dict[str, float]) -> str:
     return "\n".join(f"{k:<{width}}  {v:12.6g}" for k, v in metrics.items())
 
 
-def _warn_force(metrics: dict[str, float]):
+def _warn(metrics: dict[str, float]):
+    """Prints on stderr what the metrics say went wrong (nothing is hidden)."""
+    if metrics.get("saturation_fraction", 0.0) > 0.2:
+        print(
+            f"warning: the motors were at their effort limits "
+            f"{100 * metrics['saturation_fraction']:.0f}% of the time",
+            file=sys.stderr,
+        )
+    if metrics.get("unreachable_reference_samples", 0.0) > 0:
+        print(
+            f"warning: {metrics['unreachable_reference_samples']:.0f} reference poses have no "
+            f"inverse-kinematics solution (q_desired is NaN there)",
+            file=sys.stderr,
+        )
     if metrics.get("force_reached", 1.0) < 1.0:
         print(
             f"warning: the force reference of {metrics['force_reference_N']:g} N was not reached: "
@@ -167,7 +180,7 @@ def _run(args) -> int:
         meshcat.PublishRecording()
     print(f"{config.controller} on {config.robot}, {config.duration:g} s")
     print(format_metrics(result.metrics))
-    _warn_force(result.metrics)
+    _warn(result.metrics)
     if html is not None:
         html.write_text(meshcat.StaticHtml())
         print(f"wrote {html}")
@@ -199,7 +212,7 @@ def _compare(args) -> int:
         results[name] = scenarios.simulate(config, progress=_progress_for(config, args.quiet, name))
     print(comparison_table(results))
     for result in results.values():
-        _warn_force(result.metrics)
+        _warn(result.metrics)
     if plot is not None:
         from drake_control.plotting import plot_comparison
 

@@ -120,6 +120,8 @@ class ModelBasedController(LeafSystem):
     def _eval_state(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
         """Returns (q, v) from ``estimated_state`` and loads them into the model context."""
         x = self._estimated_state.Eval(context)
+        if not np.isfinite(x).all():  # the plant would abort on it
+            raise_for_non_finite_inputs(self, context)
         self._model.SetPositionsAndVelocities(self._model_context, x)
         return x[: self._n], x[self._n :]
 

@@ -13,7 +13,12 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
-from drake_control.controller_base import as_gain, check_finite, check_positive
+from drake_control.controller_base import (
+    as_gain,
+    check_finite,
+    check_positive,
+    raise_for_non_finite_inputs,
+)
 from drake_control.kinematics import TaskSpace
 from drake_control.models import SENSOR_JOINT
 
@@ -40,10 +45,11 @@ class WristForceSensor(LeafSystem):
     means no algebraic loop through the controller). Before the first step
     the port holds zeros; the sensor then reads zero.
 
-    Optional first-order low-pass (time constant `filter_time_constant`) and
+    Optional first-order low-pass (time constant `filter_time_constant`),
     zero-mean Gaussian noise (`noise_stddev` per axis, drawn from `seed` and
-    the step index, so runs repeat exactly) make the output a discrete state
-    sampled every `period`.
+    the step index, so runs repeat exactly) and a transport delay of
+    `delay_steps` periods make the output a discrete state sampled every
+    `period` (a FIFO of the last readings, in the Context).
 
     .. pydrake_system::
 
@@ -66,6 +72,7 @@ class WristForceSensor(LeafSystem):
         filter_time_constant: low-pass time constant [s] (0: none).
         noise_stddev: noise standard deviation [N, N m] (0: none).
         seed: the noise seed.
+        delay_steps: extra delay of the reading, in periods (0: none).
     """
 
     def __init__(
@@ -78,6 +85,7 @@ class WristForceSensor(LeafSystem):
         filter_time_constant: float = 0.0,
         noise_stddev: float = 0.0,
         seed: int = 0,
+        delay_steps: int = 0,
     ):
         super().__init__()
         self.task = task
@@ -110,16 +118,27 @@ class WristForceSensor(LeafSystem):
         self.period = float(
             check_positive("period", plant.time_step() if period is None else period, 1)[0]
         )
-        self._sampled = self.filter_time_constant > 0 or self.noise_stddev > 0
-        if self._sampled:
+        if int(delay_steps) != delay_steps or delay_steps < 0:
+            raise ValueError(f"delay_steps must be a whole number >= 0, got {delay_steps}")
+        self.delay_steps = int(delay_steps)
+        self._m = m
+        if self.filter_time_constant > 0 or self.noise_stddev > 0 or self.delay_steps > 0:
             self._alpha = (
                 -np.expm1(-self.period / self.filter_time_constant)
                 if self.filter_time_constant > 0
                 else 1.0
             )
-            self._state = self.DeclareDiscreteState(m)
+            # [newest filtered reading, ..., the reading delay_steps periods old]
+            self._state = self.DeclareDiscreteState(m * (self.delay_steps + 1))
             self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._UpdateReading)
-            self._measured_force = self.DeclareStateOutputPort("measured_force", self._state)
+            self._measured_force = self.DeclareVectorOutputPort(
+                "measured_force",
+                m,
+                lambda context, output: output.SetFromVector(
+                    context.get_discrete_state(0).get_value()[-m:]
+                ),
+                prerequisites_of_calc={self.xd_ticket()},
+            )
         else:
             self._measured_force = self.DeclareVectorOutputPort(
                 "measured_force",
@@ -146,6 +165,8 @@ class WristForceSensor(LeafSystem):
     def _environment_wrench(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
         """Returns (torque_W, force_W) that the tool exerts on the environment, at the tip."""
         x = self._estimated_state.Eval(context)
+        if not np.isfinite(x).all():  # the plant would abort on it
+            raise_for_non_finite_inputs(self, context)
         model_context = self._model_context
         self.task.model.SetPositionsAndVelocities(model_context, x)
         F_CJc_Jc = self._reaction_forces.Eval(context)[self._joint_index]
@@ -185,8 +206,11 @@ class WristForceSensor(LeafSystem):
             step = int(round(context.get_time() / self.period))
             rng = np.random.default_rng((self.seed, step))
             reading = reading + rng.normal(0.0, self.noise_stddev, reading.size)
-        previous = context.get_discrete_state(0).get_value()
-        discrete_state.set_value(0, previous + self._alpha * (reading - previous))
+        fifo = context.get_discrete_state(0).get_value()
+        newest = fifo[: self._m]
+        discrete_state.set_value(
+            0, np.concatenate([newest + self._alpha * (reading - newest), fifo[: -self._m]])
+        )
 
 
 class ForceAdmittance(LeafSystem):

@@ -6,7 +6,11 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Context, InputPort
 
-from drake_control.controller_base import ModelBasedController, as_gain
+from drake_control.controller_base import (
+    ModelBasedController,
+    as_gain,
+    raise_for_non_finite_inputs,
+)
 
 
 class _JointController(ModelBasedController):
@@ -23,6 +27,8 @@ class _JointController(ModelBasedController):
 
     def _eval_desired(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
         x_r = self._desired_state.Eval(context)
+        if not np.isfinite(x_r).all():  # 7.2 and 7.7 do not use v_r: check it here
+            raise_for_non_finite_inputs(self, context)
         return x_r[: self._n], x_r[self._n :]
 
 

@@ -143,6 +143,9 @@ class ScenarioConfig:
     sensor_noise: float = 0.0
     """Wrist sensor noise standard deviation [N, N m]."""
 
+    sensor_delay_steps: int = 0
+    """Extra delay of the wrist sensor's reading, in plant steps."""
+
     seed: int = 0
     """Seed of every random source."""
 
@@ -685,6 +688,7 @@ def _add_force_loop(builder, config, plant, robot, task, controller, path_source
             filter_time_constant=config.sensor_filter_time_constant,
             noise_stddev=config.sensor_noise,
             seed=config.seed,
+            delay_steps=config.sensor_delay_steps,
         ),
     )
     builder.Connect(
@@ -759,7 +763,7 @@ class _HealthCheck:
     Python monitor per step would cost as much as a controller).
     """
 
-    speed_factor = 10.0
+    speed_factor = 3.0
     """Joint speeds beyond this many times their limits mean an unstable loop."""
     max_penetration = 0.02
     """[m] deeper than this into the wall means the contact has failed."""
@@ -854,8 +858,11 @@ def simulate(
         t = min(t + CHECK_INTERVAL, config.duration)
         try:
             simulator.AdvanceTo(t)
-        except RuntimeError as error:
-            problem = check(context) or f"the simulation failed: {' '.join(str(error).split())}"
+        except (RuntimeError, ValueError) as error:
+            problem = check(context)
+            if problem is None and not isinstance(error, RuntimeError):
+                raise  # a user error (e.g. a reference at the angle singularity)
+            problem = problem or f"the simulation failed: {' '.join(str(error).split())}"
             raise SimulationDiverged(
                 f"{config.controller} on {config.robot} near t = {context.get_time():.3f} s: "
                 f"{problem}"

@@ -15,7 +15,12 @@ import math
 import numpy as np
 from pydrake.systems.framework import Context, InputPort
 
-from drake_control.controller_base import ModelBasedController, as_gain, check_positive
+from drake_control.controller_base import (
+    ModelBasedController,
+    as_gain,
+    check_positive,
+    raise_for_non_finite_inputs,
+)
 from drake_control.kinematics import AngleSingularityError, TaskSpace, damped_solve
 
 
@@ -40,6 +45,8 @@ class _TaskController(ModelBasedController):
         Raises AngleSingularityError if x_r has cos(theta) ~ 0.
         """
         x_r = self._desired_pose.Eval(context)
+        if not np.isfinite(x_r).all():
+            raise_for_non_finite_inputs(self, context)
         if (
             self._theta is not None
             and abs(math.cos(x_r[self._theta])) < self.task.singularity_tolerance

@@ -1,0 +1,250 @@
+"""Matplotlib figures of a `Result`: tracking errors, actuation and contact forces.
+
+The figures are made with `matplotlib.figure.Figure` directly (no pyplot, so
+no global figure state and no GUI backend); `Figure.savefig` writes PNG
+through Agg.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from drake_control.results import Result
+
+ANGLE_AXES = ("phi", "theta", "psi")
+"""The orientation components of the pose vector (chapter's convention)."""
+
+KINDS = ("joint", "task", "force")
+"""What `plot_result` shows: joint errors, task errors, or the force loop."""
+
+_PANEL_HEIGHT = 2.3
+"""Height of one panel [in]."""
+_WIDTH = 9.0
+"""Width of a figure [in]."""
+_DPI = 110
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    """Wraps angles [rad] to [-pi, pi)."""
+    return (angle + np.pi) % (2 * np.pi) - np.pi
+
+
+def is_force_result(result: Result) -> bool:
+    """True if `result` comes from a force scenario (7.46-7.51)."""
+    return result.x_trajectory is not None or bool(np.any(result.force_desired))
+
+
+def _axis_masks(result: Result) -> tuple[np.ndarray, np.ndarray]:
+    axes = _axes(result)
+    is_angle = np.array([a in ANGLE_AXES for a in axes], bool)
+    return ~is_angle, is_angle
+
+
+def _axes(result: Result) -> tuple[str, ...]:
+    m = result.x.shape[1]
+    return tuple(result.axes) if len(result.axes) == m else tuple(f"x{i}" for i in range(m))
+
+
+def task_error(result: Result, reference: np.ndarray | None = None) -> np.ndarray:
+    """Returns reference - x (T, m), angles wrapped to [-pi, pi); default reference x_desired."""
+    reference = result.x_desired if reference is None else reference
+    error = np.asarray(reference, float) - result.x
+    _, is_angle = _axis_masks(result)
+    error[:, is_angle] = _wrap(error[:, is_angle])
+    return error
+
+
+def tangential_axes(result: Result) -> list[int]:
+    """Indices of the position axes along the wall (every position axis but x)."""
+    return [i for i, a in enumerate(_axes(result)) if a in ("y", "z")]
+
+
+def _finish(axes, ylabel: str, title: str, legend: bool = True):
+    axes.set_ylabel(ylabel)
+    axes.set_title(title, fontsize="medium", loc="left")
+    axes.grid(True, alpha=0.3)
+    if legend and axes.get_legend_handles_labels()[0]:
+        axes.legend(fontsize="small", loc="best", ncol=3)
+
+
+def _joint_error_panel(ax, result: Result):
+    error = result.q_desired - result.q
+    for i in range(error.shape[1]):
+        ax.plot(result.t, error[:, i], label=f"joint {i + 1}")
+    _finish(ax, "q_r - q [rad]", "Joint error")
+
+
+def _task_error_panels(result: Result, position_ax, angle_ax):
+    error = task_error(result)
+    axes = _axes(result)
+    is_position, is_angle = _axis_masks(result)
+    for i in np.flatnonzero(is_position):
+        position_ax.plot(result.t, 1e3 * error[:, i], label=axes[i])
+    _finish(position_ax, "x_r - x [mm]", "Task position error")
+    if angle_ax is not None:
+        for i in np.flatnonzero(is_angle):
+            angle_ax.plot(result.t, np.degrees(error[:, i]), label=axes[i])
+        _finish(angle_ax, "x_r - x [deg]", "Task orientation error")
+
+
+def _force_panels(result: Result, force_ax, tangent_ax):
+    axes = _axes(result)
+    normal = axes.index("x") if "x" in axes else 0
+    force_ax.plot(result.t, result.force_contact[:, 0], label="true (contact results)", lw=2.2)
+    force_ax.plot(result.t, result.force_measured[:, normal], "--", label="measured (wrist sensor)")
+    force_ax.plot(result.t, result.force_desired[:, normal], "k:", label="desired f_r")
+    _finish(force_ax, "force on wall, x [N]", "Contact force along the wall normal")
+    reference = result.x_trajectory if result.x_trajectory is not None else result.x_desired
+    error = task_error(result, reference)
+    for i in tangential_axes(result):
+        tangent_ax.plot(result.t, 1e3 * error[:, i], label=axes[i])
+    _finish(tangent_ax, "x_d - x [mm]", "Tangential tracking error (pose trajectory x_d)")
+
+
+def _actuation_panel(ax, result: Result):
+    for i in range(result.actuation.shape[1]):
+        ax.plot(result.t, result.actuation[:, i], label=f"joint {i + 1}")
+    _finish(ax, "u [N m]", "Actuation (applied joint torque)")
+
+
+def _save(figure: Figure, filename: str | Path | None) -> Figure:
+    if filename is not None:
+        figure.savefig(filename, format="png", dpi=_DPI)
+    return figure
+
+
+def plot_result(
+    result: Result,
+    filename: str | Path | None = None,
+    *,
+    kind: str | None = None,
+    title: str | None = None,
+) -> Figure:
+    """Plots one run over time and, if `filename` is given, writes it as PNG.
+
+    Panels: the joint error q_r - q [rad] (kind "joint"), the task errors
+    x_r - x, position [mm] and orientation [deg] (kind "task"), or for force
+    scenarios the true, measured and desired contact force along the wall
+    normal x [N] and the tangential tracking error x_d - x [mm] (kind
+    "force"); then the actuation [N m].
+
+    Args:
+        result: the Result of `simulate`.
+        filename: where to write the PNG; None: only return the figure.
+        kind: "joint", "task" or "force"; None: "force" for force results,
+            otherwise both the joint and the task errors (a Result does not
+            say which space its reference was given in).
+        title: the figure's title; None: a summary of the run.
+
+    Returns:
+        The matplotlib Figure.
+    """
+    if kind is not None and kind not in KINDS:
+        raise ValueError(f"unknown kind {kind!r}; valid kinds: {', '.join(KINDS)}")
+    if kind is None:
+        kind = "force" if is_force_result(result) else "motion"
+    _, is_angle = _axis_masks(result)
+    panels = []
+    if kind in ("joint", "motion"):
+        panels.append("joint")
+    if kind in ("task", "motion"):
+        panels.append("position")
+        if is_angle.any():
+            panels.append("angle")
+    if kind == "force":
+        panels += ["force", "tangent"]
+    panels.append("actuation")
+
+    figure = Figure(figsize=(_WIDTH, _PANEL_HEIGHT * len(panels) + 0.6), layout="constrained")
+    axes = dict(zip(panels, figure.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]))
+    if "joint" in axes:
+        _joint_error_panel(axes["joint"], result)
+    if "position" in axes:
+        _task_error_panels(result, axes["position"], axes.get("angle"))
+    if "force" in axes:
+        _force_panels(result, axes["force"], axes["tangent"])
+    _actuation_panel(axes["actuation"], result)
+    axes["actuation"].set_xlabel("time t [s]")
+    if title is None:
+        n, m = result.q.shape[1], result.x.shape[1]
+        title = f"{n}-joint robot, task axes ({', '.join(_axes(result))}), {m} components"
+    figure.suptitle(title)
+    return _save(figure, filename)
+
+
+def error_norms(result: Result) -> dict[str, np.ndarray]:
+    """Returns the norms over time of the joint [rad], position [mm] and orientation [deg] errors."""
+    is_position, is_angle = _axis_masks(result)
+    error = task_error(result)
+    norms = {
+        "joint": np.linalg.norm(result.q_desired - result.q, axis=1),
+        "position": 1e3 * np.linalg.norm(error[:, is_position], axis=1),
+    }
+    if is_angle.any():
+        norms["orientation"] = np.degrees(np.linalg.norm(error[:, is_angle], axis=1))
+    return norms
+
+
+_NORM_LABELS = {
+    "joint": ("|q_r - q| [rad]", "Joint error norm"),
+    "position": ("|p_r - p| [mm]", "Tool position error norm"),
+    "orientation": ("|angle error| [deg]", "Tool orientation error norm"),
+}
+
+
+def plot_comparison(
+    results: Mapping[str, Result],
+    filename: str | Path | None = None,
+    *,
+    title: str | None = None,
+) -> Figure:
+    """Plots several laws side by side and, if `filename` is given, writes a PNG.
+
+    For motion results: the norm of the joint error [rad] and of the tool's
+    position [mm] and orientation [deg] errors over time, one line per law.
+    For force results: the true contact force along the wall normal [N]
+    (with the reference) and the norm of the tangential tracking error [mm].
+
+    Args:
+        results: Results by law name (e.g. scenario names), in legend order.
+        filename: where to write the PNG; None: only return the figure.
+        title: the figure's title.
+
+    Returns:
+        The matplotlib Figure.
+    """
+    if not results:
+        raise ValueError("plot_comparison needs at least one result")
+    force = {k: r for k, r in results.items() if is_force_result(r)}
+    motion = {k: r for k, r in results.items() if k not in force}
+    norms = {name: error_norms(r) for name, r in motion.items()}
+    norm_panels = [p for p in _NORM_LABELS if any(p in n for n in norms.values())]
+    panels = norm_panels + (["force", "tangent"] if force else [])
+
+    figure = Figure(figsize=(_WIDTH, _PANEL_HEIGHT * len(panels) + 0.6), layout="constrained")
+    axes = dict(zip(panels, figure.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]))
+    for panel in norm_panels:
+        for name, r in motion.items():
+            if panel in norms[name]:
+                axes[panel].plot(r.t, norms[name][panel], label=name)
+        _finish(axes[panel], *_NORM_LABELS[panel])
+    if force:
+        references = set()
+        for name, r in force.items():
+            axes["force"].plot(r.t, r.force_contact[:, 0], label=name)
+            reference = r.x_trajectory if r.x_trajectory is not None else r.x_desired
+            error = task_error(r, reference)[:, tangential_axes(r)]
+            axes["tangent"].plot(r.t, 1e3 * np.linalg.norm(error, axis=1), label=name)
+            normal = _axes(r).index("x") if "x" in _axes(r) else 0
+            references.add(float(r.force_desired[-1, normal]))
+        for value in sorted(references):
+            axes["force"].axhline(value, color="k", ls=":", label=f"f_r = {value:g} N")
+        _finish(axes["force"], "force on wall, x [N]", "Contact force along the wall normal")
+        _finish(axes["tangent"], "|x_d - x| [mm]", "Tangential tracking error norm")
+    axes[panels[-1]].set_xlabel("time t [s]")
+    figure.suptitle(title or f"Comparison of {len(results)} control laws")
+    return _save(figure, filename)
