@@ -11,7 +11,8 @@ from collections.abc import Sequence
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
-from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import Adder, Demultiplexer, LinearSystem, Multiplexer
 
 from drake_control.controller_base import (
     as_gain,
@@ -213,7 +214,7 @@ class WristForceSensor(LeafSystem):
         )
 
 
-class ForceAdmittance(LeafSystem):
+class ForceAdmittance(Diagram):
     """The force error drives a virtual mass-damper, eqs. 7.47-7.49.
 
     ``f~ = f_r - f`` and ``B_c x''_c + F_c x'_c = f~``: the outputs are the
@@ -222,11 +223,13 @@ class ForceAdmittance(LeafSystem):
     Only the axes in `selection` are force-controlled; the others keep
     x_c at its initial value.
 
-    The state [x_c; x'_c] lives in the Context. With `period` > 0 it is a
-    discrete state advanced every period by the exact solution of the
-    mass-damper for a force error held over the period (one evaluation of
-    the force path per step); with `period` = 0 it is a continuous state
-    integrated by the simulator.
+    The state [x_c; x'_c] lives in the Context, in a Drake ``LinearSystem``
+    (C++). With `period` > 0 it is discrete, advanced every period by the
+    exact solution of the mass-damper for a force error held over the period
+    (one evaluation of the force path per step); with `period` = 0 it is
+    continuous and integrated by the simulator, whose error control then
+    evaluates the whole force path several times per plant step (measured in
+    benchmarks/: the discrete form is the default for that reason).
 
     .. pydrake_system::
 
@@ -259,9 +262,7 @@ class ForceAdmittance(LeafSystem):
         period: float = 1e-3,
     ):
         super().__init__()
-        m = int(num_axes)
-        if m < 1:
-            raise ValueError(f"num_axes must be >= 1, got {num_axes}")
+        m = _check_num_axes(num_axes)
         self.num_axes = m
         self.mass = check_positive("mass", mass, m)
         self.damping = as_gain("damping", damping, m)
@@ -275,98 +276,70 @@ class ForceAdmittance(LeafSystem):
         if initial_pose.shape != (m,) or not np.all(np.isfinite(initial_pose)):
             raise ValueError(f"initial_pose must be {m} finite numbers, got {initial_pose}")
         self.period = float(as_gain("period", period, 1)[0])
-        initial_state = np.concatenate([initial_pose, np.zeros(m)])
 
-        self._desired_force = self.DeclareVectorInputPort("desired_force", m)
-        self._measured_force = self.DeclareVectorInputPort("measured_force", m)
+        # State s = [x_c; v_c], input w = [f_r; f], output [x_c; v_c; a_c].
+        rate = self.damping / self.mass  # F_c / B_c
+        force_gain = np.diag(np.where(selection, 1.0 / self.mass, 0.0))  # f~ -> x''_c
+        eye, zero = np.eye(m), np.zeros((m, m))
+        to_error = np.hstack([eye, -eye])  # f~ = f_r - f
         if self.period > 0:
-            self._state = self.DeclareDiscreteState(initial_state)
-            self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._UpdateState)
-            self._g1, self._g2 = _mass_damper_step_gains(self.damping / self.mass, self.period)
-            self._get_state = lambda context: context.get_discrete_state(0).get_value()
-            state_ticket = self.xd_ticket()
+            g1, g2 = _mass_damper_step_gains(rate, self.period)
+            A = np.block(
+                [[eye, np.diag(self.period - g2 * rate)], [zero, np.diag(1.0 - g1 * rate)]]
+            )
+            B = np.vstack([np.diag(g2) @ force_gain, np.diag(g1) @ force_gain]) @ to_error
         else:
-            self._state = self.DeclareContinuousState(BasicVector(initial_state), m, m, 0)
-            self._get_state = lambda context: context.get_continuous_state_vector().CopyToVector()
-            state_ticket = self.xc_ticket()
-        self._pose = self.DeclareVectorOutputPort(
-            "pose", m, self._CalcPose, prerequisites_of_calc={state_ticket}
+            A = np.block([[zero, eye], [zero, -np.diag(rate)]])
+            B = np.vstack([zero, force_gain]) @ to_error
+        C = np.vstack(
+            [np.hstack([eye, zero]), np.hstack([zero, eye]), np.hstack([zero, -np.diag(rate)])]
         )
-        self._velocity = self.DeclareVectorOutputPort(
-            "velocity", m, self._CalcVelocity, prerequisites_of_calc={state_ticket}
+        D = np.vstack([zero, zero, force_gain]) @ to_error
+
+        builder = DiagramBuilder()
+        dynamics = builder.AddNamedSystem(
+            "mass_damper", LinearSystem(A, B, C, D, time_period=self.period)
         )
-        self._acceleration = self.DeclareVectorOutputPort(
-            "acceleration",
-            m,
-            self._CalcAcceleration,
-            prerequisites_of_calc={state_ticket, self.all_input_ports_ticket()},
-        )
+        dynamics.configure_default_state(np.concatenate([initial_pose, np.zeros(m)]))
+        forces = builder.AddNamedSystem("forces", Multiplexer([m, m]))
+        builder.Connect(forces.get_output_port(), dynamics.get_input_port())
+        builder.ExportInput(forces.get_input_port(0), "desired_force")
+        builder.ExportInput(forces.get_input_port(1), "measured_force")
+        outputs = builder.AddNamedSystem("outputs", Demultiplexer([m, m, m]))
+        builder.Connect(dynamics.get_output_port(), outputs.get_input_port())
+        for i, name in enumerate(("pose", "velocity", "acceleration")):
+            builder.ExportOutput(outputs.get_output_port(i), name)
+        builder.BuildInto(self)
 
     def get_input_port_desired_force(self):
-        return self._desired_force
+        return self.GetInputPort("desired_force")
 
     def get_input_port_measured_force(self):
-        return self._measured_force
+        return self.GetInputPort("measured_force")
 
     def get_output_port_pose(self):
-        return self._pose
+        return self.GetOutputPort("pose")
 
     def get_output_port_velocity(self):
-        return self._velocity
+        return self.GetOutputPort("velocity")
 
     def get_output_port_acceleration(self):
-        return self._acceleration
+        return self.GetOutputPort("acceleration")
 
-    def _force_error(self, context: Context) -> np.ndarray:
-        """Returns f~ = f_r - f (eq. 7.47) on the selected axes, 0 on the others."""
-        return check_finite(
-            self,
-            context,
-            "the force error",
-            lambda: np.where(
-                self.selection,
-                self._desired_force.Eval(context) - self._measured_force.Eval(context),
-                0.0,
-            ),
-        )
 
-    def _acceleration_of(self, context: Context, velocity: np.ndarray) -> np.ndarray:
-        return (self._force_error(context) - self.damping * velocity) / self.mass
-
-    def _UpdateState(self, context: Context, discrete_state):
-        # Exact solution of B x'' + F x' = f~ over one period with f~ held:
-        # v1 = v + a0 g1, x1 = x + v h + a0 g2, a0 the acceleration at the start.
-        m = self.num_axes
-        state = self._get_state(context)
-        x, v = state[:m], state[m:]
-        a0 = self._acceleration_of(context, v)
-        discrete_state.set_value(
-            0, np.concatenate([x + v * self.period + a0 * self._g2, v + a0 * self._g1])
-        )
-
-    def DoCalcTimeDerivatives(self, context, derivatives):
-        m = self.num_axes
-        v = self._get_state(context)[m:]
-        derivatives.get_mutable_vector().SetFromVector(
-            np.concatenate([v, self._acceleration_of(context, v)])
-        )
-
-    def _CalcPose(self, context: Context, output: BasicVector):
-        output.SetFromVector(self._get_state(context)[: self.num_axes])
-
-    def _CalcVelocity(self, context: Context, output: BasicVector):
-        output.SetFromVector(self._get_state(context)[self.num_axes :])
-
-    def _CalcAcceleration(self, context: Context, output: BasicVector):
-        output.SetFromVector(
-            self._acceleration_of(context, self._get_state(context)[self.num_axes :])
-        )
+def _check_num_axes(num_axes) -> int:
+    m = int(num_axes)
+    if m < 1 or m != num_axes:
+        raise ValueError(f"num_axes must be a whole number >= 1, got {num_axes}")
+    return m
 
 
 def _mass_damper_step_gains(rate: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """Returns g1 = (1 - e^(-r h)) / r and g2 = (h - g1) / r per axis (r = F_c / B_c).
 
-    Their limits h and h^2 / 2 are used where r h is tiny (F_c = 0 included).
+    Over one period with the force error held, the mass-damper moves from
+    (x, v) to (x + h v + g2 a0, v + g1 a0), a0 its acceleration at the start.
+    The limits h and h^2 / 2 are used where r h is tiny (F_c = 0 included).
     """
     rh = rate * h
     small = rh < 1e-6
@@ -376,10 +349,11 @@ def _mass_damper_step_gains(rate: np.ndarray, h: float) -> tuple[np.ndarray, np.
     return g1, g2
 
 
-class ParallelComposition(LeafSystem):
+class ParallelComposition(Diagram):
     """Sums the pose references and the force-control references, eq. 7.50.
 
-    ``x_r = x_d + x_c``, ``x'_r = x'_d + x'_c``, ``x''_r = x''_d + x''_c``.
+    ``x_r = x_d + x_c``, ``x'_r = x'_d + x'_c``, ``x''_r = x''_d + x''_c``
+    (three Drake ``Adder`` systems).
 
     .. pydrake_system::
 
@@ -400,62 +374,44 @@ class ParallelComposition(LeafSystem):
         num_axes: m, the size of every vector.
     """
 
+    _QUANTITIES = ("pose", "velocity", "acceleration")
+
     def __init__(self, num_axes: int):
         super().__init__()
-        m = int(num_axes)
-        if m < 1:
-            raise ValueError(f"num_axes must be >= 1, got {num_axes}")
+        m = _check_num_axes(num_axes)
         self.num_axes = m
-        self._inputs = {}
-        for source in ("desired", "force"):
-            for quantity in ("pose", "velocity", "acceleration"):
-                name = f"{source}_{quantity}"
-                self._inputs[name] = self.DeclareVectorInputPort(name, m)
-        self._outputs = {
-            quantity: self.DeclareVectorOutputPort(
-                quantity,
-                m,
-                self._make_sum(quantity),
-                prerequisites_of_calc={self.all_input_ports_ticket()},
-            )
-            for quantity in ("pose", "velocity", "acceleration")
-        }
-
-    def _make_sum(self, quantity: str):
-        desired, force = self._inputs[f"desired_{quantity}"], self._inputs[f"force_{quantity}"]
-
-        def calc(context: Context, output: BasicVector):
-            output.SetFromVector(
-                check_finite(
-                    self, context, quantity, lambda: desired.Eval(context) + force.Eval(context)
-                )
-            )
-
-        return calc
+        builder = DiagramBuilder()
+        adders = [builder.AddNamedSystem(f"{q}_sum", Adder(2, m)) for q in self._QUANTITIES]
+        for source, index in (("desired", 0), ("force", 1)):
+            for quantity, adder in zip(self._QUANTITIES, adders, strict=True):
+                builder.ExportInput(adder.get_input_port(index), f"{source}_{quantity}")
+        for quantity, adder in zip(self._QUANTITIES, adders, strict=True):
+            builder.ExportOutput(adder.get_output_port(), quantity)
+        builder.BuildInto(self)
 
     def get_input_port_desired_pose(self):
-        return self._inputs["desired_pose"]
+        return self.GetInputPort("desired_pose")
 
     def get_input_port_desired_velocity(self):
-        return self._inputs["desired_velocity"]
+        return self.GetInputPort("desired_velocity")
 
     def get_input_port_desired_acceleration(self):
-        return self._inputs["desired_acceleration"]
+        return self.GetInputPort("desired_acceleration")
 
     def get_input_port_force_pose(self):
-        return self._inputs["force_pose"]
+        return self.GetInputPort("force_pose")
 
     def get_input_port_force_velocity(self):
-        return self._inputs["force_velocity"]
+        return self.GetInputPort("force_velocity")
 
     def get_input_port_force_acceleration(self):
-        return self._inputs["force_acceleration"]
+        return self.GetInputPort("force_acceleration")
 
     def get_output_port_pose(self):
-        return self._outputs["pose"]
+        return self.GetOutputPort("pose")
 
     def get_output_port_velocity(self):
-        return self._outputs["velocity"]
+        return self.GetOutputPort("velocity")
 
     def get_output_port_acceleration(self):
-        return self._outputs["acceleration"]
+        return self.GetOutputPort("acceleration")
