@@ -163,6 +163,11 @@ class WristForceSensor(LeafSystem):
     def get_output_port_wrench(self):
         return self._wrench
 
+    def _has_sample(self, context: Context) -> bool:
+        """False before the plant's first step, when its sampled reaction forces
+        are all zero (a stepped weld always carries at least the tool's weight)."""
+        return bool(self._reaction_forces.Eval(context)[self._joint_index].get_coeffs().any())
+
     def _environment_wrench(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
         """Returns (torque_W, force_W) that the tool exerts on the environment, at the tip."""
         x = self._estimated_state.Eval(context)
@@ -171,9 +176,7 @@ class WristForceSensor(LeafSystem):
         model_context = self._model_context
         self.task.model.SetPositionsAndVelocities(model_context, x)
         F_CJc_Jc = self._reaction_forces.Eval(context)[self._joint_index]
-        if not F_CJc_Jc.get_coeffs().any():
-            # Before the plant's first step its sampled reaction forces are all
-            # zero (a stepped weld always carries at least the tool's weight).
+        if not self._has_sample(context):
             return np.zeros(3), np.zeros(3)
         X_WJc = self._sensor_frame.CalcPoseInWorld(model_context)
         X_WTool = self._tool_frame.CalcPoseInWorld(model_context)

@@ -146,6 +146,10 @@ class ScenarioConfig:
     sensor_delay_steps: int = 0
     """Extra delay of the wrist sensor's reading, in plant steps."""
 
+    admittance_continuous: bool = False
+    """Integrate the admittance as a continuous state instead of its exact
+    discrete step (slower: see benchmarks/)."""
+
     seed: int = 0
     """Seed of every random source."""
 
@@ -709,7 +713,7 @@ def _add_force_loop(builder, config, plant, robot, task, controller, path_source
             damping=np.where(selection, config.admittance_damping, 0.0),
             selection=selection,
             initial_pose=start_pose if direct else np.zeros(m),
-            period=config.time_step,
+            period=0.0 if config.admittance_continuous else config.time_step,
         ),
     )
     builder.Connect(desired_force.get_output_port(), admittance.get_input_port_desired_force())

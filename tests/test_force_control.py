@@ -236,3 +236,13 @@ def test_wall_config_round_trips_through_replace():
     config = load_scenario("force-direct", robot="planar2")
     moved = dataclasses.replace(config, wall=dataclasses.replace(config.wall, offset=0.01))
     assert moved.wall.surface_x == pytest.approx(config.wall.distance + 0.01)
+
+
+def test_continuous_admittance_gives_the_same_force():
+    """The admittance's state may be continuous (integrated) instead of its exact
+    discrete step: same physics, same steady force (the discrete one is cheaper)."""
+    base = dict(robot="planar2", duration=2.5)
+    discrete = simulate(load_scenario("force-direct", **base))
+    continuous = simulate(load_scenario("force-direct", admittance_continuous=True, **base))
+    assert abs(_steady(continuous) - _steady(discrete)) < 0.01
+    assert np.abs(continuous.x - discrete.x).max() < 1e-4
