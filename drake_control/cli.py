@@ -27,6 +27,9 @@ SECTIONS = {
 }
 """The scenarios that `drake-control compare SECTION` runs side by side."""
 
+SECTION_REFERENCES = {"joint": "waypoints", "task": "line", "force": "slide"}
+"""The one reference all laws of a section follow in `drake-control compare`."""
+
 
 class UsageError(Exception):
     """A user error: printed as one line, exit status 2."""
@@ -207,9 +210,16 @@ def _compare(args) -> int:
         raise UsageError(f"unknown section {args.section!r}; valid sections: {', '.join(SECTIONS)}")
     plot = _writable(args.plot, "--plot")
     results = {}
+    reference = SECTION_REFERENCES[args.section]
+    overrides = _overrides(args)
+    # The same reference and the same duration for every law of the section.
+    overrides.setdefault(
+        "duration", max(scenarios.load_scenario(n).duration for n in SECTIONS[args.section])
+    )
     for name in SECTIONS[args.section]:
-        config = scenarios.load_scenario(name, **_overrides(args))
+        config = scenarios.load_scenario(name, reference=reference, **overrides)
         results[name] = scenarios.simulate(config, progress=_progress_for(config, args.quiet, name))
+    print(f"{args.section} laws on the reference {reference!r}:")
     print(comparison_table(results))
     for result in results.values():
         _warn(result.metrics)

@@ -45,7 +45,7 @@ _COLUMNS = (
     ("rms_position_error_mm", "rms pos [mm]", "{:.2f}"),
     ("max_position_error_mm", "max pos [mm]", "{:.2f}"),
     ("rms_orientation_error_deg", "rms ori [deg]", "{:.2f}"),
-    ("max_abs_actuation", "max |u| [N m]", "{:.1f}"),
+    ("max_abs_actuation", "peak torque [N m]", "{:.1f}"),
     ("steady_force_error_N", "force err [N]", "{:+.3f}"),
     ("rms_tangential_error_mm", "rms tang [mm]", "{:.2f}"),
     ("real_time_factor", "x real time", "{:.1f}"),
