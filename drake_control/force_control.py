@@ -22,6 +22,7 @@ from drake_control.controller_base import (
 )
 from drake_control.kinematics import TaskSpace
 from drake_control.models import SENSOR_JOINT
+from drake_control.references import ReferenceOutputs
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -217,7 +218,7 @@ class WristForceSensor(LeafSystem):
         )
 
 
-class ForceAdmittance(Diagram):
+class ForceAdmittance(ReferenceOutputs, Diagram):
     """The force error drives a virtual mass-damper, eqs. 7.47-7.49.
 
     ``f~ = f_r - f`` and ``B_c x''_c + F_c x'_c = f~``: the outputs are the
@@ -320,15 +321,6 @@ class ForceAdmittance(Diagram):
     def get_input_port_measured_force(self):
         return self.GetInputPort("measured_force")
 
-    def get_output_port_pose(self):
-        return self.GetOutputPort("pose")
-
-    def get_output_port_velocity(self):
-        return self.GetOutputPort("velocity")
-
-    def get_output_port_acceleration(self):
-        return self.GetOutputPort("acceleration")
-
 
 def _check_num_axes(num_axes) -> int:
     m = int(num_axes)
@@ -352,7 +344,7 @@ def _mass_damper_step_gains(rate: np.ndarray, h: float) -> tuple[np.ndarray, np.
     return g1, g2
 
 
-class ParallelComposition(Diagram):
+class ParallelComposition(ReferenceOutputs, Diagram):
     """Sums the pose references and the force-control references, eq. 7.50.
 
     ``x_r = x_d + x_c``, ``x'_r = x'_d + x'_c``, ``x''_r = x''_d + x''_c``
@@ -409,12 +401,3 @@ class ParallelComposition(Diagram):
 
     def get_input_port_force_acceleration(self):
         return self.GetInputPort("force_acceleration")
-
-    def get_output_port_pose(self):
-        return self.GetOutputPort("pose")
-
-    def get_output_port_velocity(self):
-        return self.GetOutputPort("velocity")
-
-    def get_output_port_acceleration(self):
-        return self.GetOutputPort("acceleration")

@@ -163,7 +163,21 @@ class Sequence(TaskPath):
         return segment.evaluate(local)
 
 
-class TaskTrajectorySource(LeafSystem):
+class ReferenceOutputs:
+    """Accessors of a task reference's outputs ``pose``, ``velocity``, ``acceleration``
+    (x_r, x'_r, x''_r), shared by every system that produces one."""
+
+    def get_output_port_pose(self):
+        return self.GetOutputPort("pose")
+
+    def get_output_port_velocity(self):
+        return self.GetOutputPort("velocity")
+
+    def get_output_port_acceleration(self):
+        return self.GetOutputPort("acceleration")
+
+
+class TaskTrajectorySource(ReferenceOutputs, LeafSystem):
     """Outputs a task path's reference pose, velocity and acceleration at time t.
 
     .. pydrake_system::
@@ -183,16 +197,10 @@ class TaskTrajectorySource(LeafSystem):
         self.path = path
         self._last_time, self._last = None, None
         m = path.start.size
-        time_only = {self.time_ticket()}
-        self._pose = self.DeclareVectorOutputPort(
-            "pose", m, self._make_calc(0), prerequisites_of_calc=time_only
-        )
-        self._velocity = self.DeclareVectorOutputPort(
-            "velocity", m, self._make_calc(1), prerequisites_of_calc=time_only
-        )
-        self._acceleration = self.DeclareVectorOutputPort(
-            "acceleration", m, self._make_calc(2), prerequisites_of_calc=time_only
-        )
+        for order, name in enumerate(("pose", "velocity", "acceleration")):
+            self.DeclareVectorOutputPort(
+                name, m, self._make_calc(order), prerequisites_of_calc={self.time_ticket()}
+            )
 
     def _evaluate(self, t: float):
         # The outputs are a pure function of time: remember the last time's
@@ -207,12 +215,3 @@ class TaskTrajectorySource(LeafSystem):
             output.SetFromVector(self._evaluate(context.get_time())[order])
 
         return calc
-
-    def get_output_port_pose(self):
-        return self._pose
-
-    def get_output_port_velocity(self):
-        return self._velocity
-
-    def get_output_port_acceleration(self):
-        return self._acceleration
