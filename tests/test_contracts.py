@@ -44,8 +44,8 @@ def test_ports_names_and_sizes(name, robot):
         assert accessor().get_name() == port_name
 
 
-def _run(name, robot, **kwargs):
-    return simulate(load_scenario(name, robot=robot, duration=0.15), **kwargs)
+def _run(name, robot, duration=0.15, **kwargs):
+    return simulate(load_scenario(name, robot=robot, duration=duration), **kwargs)
 
 
 def _assert_identical(a, b):
@@ -60,7 +60,8 @@ def test_two_runs_are_identical(name, robot):
 
 @pytest.mark.parametrize("name, robot", CASES)
 def test_caching_disabled_gives_the_same_result(name, robot):
-    _assert_identical(_run(name, robot), _run(name, robot, disable_caching=True))
+    # 50 steps: every cache entry is used many times (and it is slow uncached).
+    _assert_identical(_run(name, robot, 0.05), _run(name, robot, 0.05, disable_caching=True))
 
 
 @pytest.mark.parametrize("name, robot", CASES)
