@@ -95,7 +95,8 @@ class ModelBasedController(LeafSystem):
         self._model = model
         self._model_context = model.CreateDefaultContext()
         self._forces = MultibodyForces(model)
-        self._actuation_from_generalized = B.T
+        # u = B^T tau; None where B is the identity (actuators in joint order).
+        self._actuation_from_generalized = None if np.array_equal(B, np.eye(B.shape[0])) else B.T
         n = model.num_velocities()
         self._n = n
         self._estimated_state = self.DeclareVectorInputPort("estimated_state", 2 * n)
@@ -141,7 +142,8 @@ class ModelBasedController(LeafSystem):
 
     def _CalcActuation(self, context: Context, output: BasicVector):
         tau = check_finite(self, context, "the actuation", lambda: self._calc_actuation(context))
-        output.SetFromVector(self._actuation_from_generalized @ tau)
+        B_T = self._actuation_from_generalized
+        output.set_value(tau if B_T is None else B_T @ tau)
 
     def _calc_actuation(self, context: Context) -> np.ndarray:
         raise NotImplementedError
