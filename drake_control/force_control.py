@@ -164,21 +164,20 @@ class WristForceSensor(LeafSystem):
     def get_output_port_wrench(self):
         return self._wrench
 
-    def _has_sample(self, context: Context) -> bool:
-        """False before the plant's first step, when its sampled reaction forces
-        are all zero (a stepped weld always carries at least the tool's weight)."""
-        return bool(self._reaction_forces.Eval(context)[self._joint_index].get_coeffs().any())
-
     def _environment_wrench(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
-        """Returns (torque_W, force_W) that the tool exerts on the environment, at the tip."""
+        """Returns (torque_W, force_W) that the tool exerts on the environment, at the tip.
+
+        Before the plant's first step its sampled reaction forces are all zero
+        (a stepped weld always carries at least the tool's weight): then zero.
+        """
+        F_CJc_Jc = self._reaction_forces.Eval(context)[self._joint_index]
+        if not F_CJc_Jc.get_coeffs().any():
+            return np.zeros(3), np.zeros(3)
         x = self._estimated_state.Eval(context)
         if not np.isfinite(x).all():  # the plant would abort on it
             raise_for_non_finite_inputs(self, context)
         model_context = self._model_context
         self.task.model.SetPositionsAndVelocities(model_context, x)
-        F_CJc_Jc = self._reaction_forces.Eval(context)[self._joint_index]
-        if not self._has_sample(context):
-            return np.zeros(3), np.zeros(3)
         X_WJc = self._sensor_frame.CalcPoseInWorld(model_context)
         X_WTool = self._tool_frame.CalcPoseInWorld(model_context)
         p_WTip = self._tip_frame.CalcPoseInWorld(model_context).translation()
@@ -187,7 +186,7 @@ class WristForceSensor(LeafSystem):
         torque_W = R_WJc @ F_CJc_Jc.rotational()
         weight_W = self._tool_mass * self._gravity_W
         p_TipJc_W = X_WJc.translation() - p_WTip
-        p_TipCm_W = X_WTool @ self._p_ToolCm - p_WTip
+        p_TipCm_W = X_WTool.rotation().matrix() @ self._p_ToolCm + X_WTool.translation() - p_WTip
         torque_W = torque_W + _cross(p_TipJc_W, force_W) + _cross(p_TipCm_W, weight_W)
         return torque_W, force_W + weight_W
 

@@ -73,14 +73,14 @@ def rotation_from_angles(angles: Sequence[float]) -> RotationMatrix:
 def angle_rate_matrix(angles: Sequence[float]) -> np.ndarray:
     """Returns E with w_W = E [phi', theta', psi'] (angular velocity in world)."""
     phi, theta, _ = angles
-    cf, sf, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
+    cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
     return np.array([[0.0, -sf, cf * ct], [0.0, cf, sf * ct], [1.0, 0.0, -st]])
 
 
 def _angle_rate_matrix_inverse(angles: Sequence[float]) -> np.ndarray:
     """Returns E^-1, the map from w_W to [phi', theta', psi']."""
     phi, theta, _ = angles
-    cf, sf, ct, tt = np.cos(phi), np.sin(phi), np.cos(theta), np.tan(theta)
+    cf, sf, ct, tt = math.cos(phi), math.sin(phi), math.cos(theta), math.tan(theta)
     return np.array([[tt * cf, tt * sf, 1.0], [-sf, cf, 0.0], [cf / ct, sf / ct, 0.0]])
 
 
@@ -88,10 +88,15 @@ def _angle_rate_matrix_dot(angles: Sequence[float], rates: Sequence[float]) -> n
     """Returns dE/dt for angle rates `rates` = [phi', theta', psi']."""
     phi, theta, _ = angles
     dphi, dtheta, _ = rates
-    cf, sf, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
-    dE_dphi = np.array([[0.0, -cf, -sf * ct], [0.0, -sf, cf * ct], [0.0, 0.0, 0.0]])
-    dE_dtheta = np.array([[0.0, 0.0, -cf * st], [0.0, 0.0, -sf * st], [0.0, 0.0, -ct]])
-    return dE_dphi * dphi + dE_dtheta * dtheta
+    cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+    # dE/dphi phi' + dE/dtheta theta'
+    return np.array(
+        [
+            [0.0, -cf * dphi, -sf * ct * dphi - cf * st * dtheta],
+            [0.0, -sf * dphi, cf * ct * dphi - sf * st * dtheta],
+            [0.0, 0.0, -ct * dtheta],
+        ]
+    )
 
 
 def wrap_angle(angle):
@@ -123,12 +128,20 @@ def damped_inverse(J: np.ndarray, threshold: float, max_damping: float) -> np.nd
 def damped_solve(J: np.ndarray, b: np.ndarray, threshold: float, max_damping: float) -> np.ndarray:
     """Returns damped_inverse(J, threshold, max_damping) @ b, cheaply.
 
-    Away from singularities a square J takes one LU solve; only below the
-    threshold (or for a non-square J) is the damped normal equation solved.
+    Away from singularities a square J takes one LU solve (a Cholesky
+    factorization of J J^T - threshold^2 I proves s_min > threshold without
+    an SVD); only below the threshold (or for a non-square J) is the damped
+    normal equation solved.
     """
+    rows, columns = J.shape
+    if rows == columns:
+        try:
+            np.linalg.cholesky(J @ J.T - threshold**2 * np.eye(rows))
+            return np.linalg.solve(J, b)
+        except np.linalg.LinAlgError:
+            pass
     s_min = np.linalg.svd(J, compute_uv=False)[-1]
     damping2 = _damping_squared(s_min, threshold, max_damping)
-    rows, columns = J.shape
     if damping2 == 0.0 and rows == columns:
         return np.linalg.solve(J, b)
     if rows <= columns:
@@ -320,23 +333,31 @@ class TaskSpace:
                     f"the IK target has theta = {theta:+.6f} rad, where the pose angles "
                     f"are singular (cos(theta) ~ 0); choose an orientation away from it"
                 )
-        model.SetPositions(context, q)
-        error = self.pose_error(x_r, self.pose(context))
+
+        def evaluate(q):
+            model.SetPositions(context, q)
+            x, J, _ = self.kinematics(context, with_bias=False)
+            return self.pose_error(x_r, x), J
+
+        square = self.num_axes == q.size
+        error, J = evaluate(q)
         for _ in range(max_iterations):
-            norm = np.linalg.norm(error)
+            norm = math.sqrt(error @ error)
             if norm < tolerance:
                 return q
-            step = np.linalg.lstsq(self.jacobian(context), error, rcond=None)[0]
+            try:
+                step = np.linalg.solve(J, error) if square else np.linalg.lstsq(J, error)[0]
+            except np.linalg.LinAlgError:  # exactly singular: the least-squares step
+                step = np.linalg.lstsq(J, error)[0]
             for _ in range(30):
                 q_new = np.clip(q + step, lower, upper)
-                model.SetPositions(context, q_new)
-                error_new = self.pose_error(x_r, self.pose(context))
-                if np.linalg.norm(error_new) < norm:
+                error_new, J_new = evaluate(q_new)
+                if math.sqrt(error_new @ error_new) < norm:
                     break
                 step *= 0.5
             else:
                 break
-            q, error = q_new, error_new
+            q, error, J = q_new, error_new, J_new
         raise ValueError(
             f"inverse kinematics did not converge to x_r = {np.round(x_r, 6).tolist()} "
             f"({self.axes}): residual {np.linalg.norm(error):.3g} after {max_iterations} "
