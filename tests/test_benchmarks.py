@@ -1,0 +1,120 @@
+"""The benchmark runs (smoke mode) and writes complete, finite results.
+
+Only that: the performance targets are checked by the benchmark's own output
+(PASS / FAIL lines), never here, because timed tests are flaky on shared
+machines.
+"""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCHMARK = Path(__file__).resolve().parents[1] / "benchmarks" / "run.py"
+
+JOINT_PAIRS = ("pd-refvel", "pd-gravity", "inverse-dynamics")
+TASK_SCENARIOS = (
+    "task-transposed-jacobian",
+    "task-inverse-jacobian",
+    "task-pd-gravity",
+    "task-inverse-dynamics",
+)
+FORCE_SCENARIOS = ("force-direct", "force-parallel")
+POSITIVE_JOINT = (
+    "ours_median_s",
+    "drake_median_s",
+    "ratio",
+    "cpu_ratio",
+    "ours_us_per_eval",
+    "drake_us_per_eval",
+)
+POSITIVE_SCENARIO = (
+    "us_per_eval",
+    "closed_loop_median_s",
+    "plant_alone_median_s",
+    "ratio_to_plant",
+    "real_time_factor",
+    "plant_real_time_factor",
+    "plant_share",
+)
+
+
+def _numbers(value):
+    if isinstance(value, dict):
+        for v in value.values():
+            yield from _numbers(v)
+    elif isinstance(value, list):
+        for v in value:
+            yield from _numbers(v)
+    elif isinstance(value, int | float) and not isinstance(value, bool):
+        yield value
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    out = tmp_path_factory.mktemp("benchmark") / "smoke.json"
+    run = subprocess.run(
+        [sys.executable, str(BENCHMARK), "--smoke", "--json", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    return run.stdout, json.loads(out.read_text())
+
+
+def test_smoke_writes_every_section(smoke):
+    _, document = smoke
+    assert set(document) >= {"meta", "results", "targets"}
+    assert document["meta"]["mode"] == "smoke"
+    results = document["results"]
+    assert set(results) == {"joint", "task", "force", "growth", "memory"}
+    assert set(results["joint"]) == set(JOINT_PAIRS)
+    assert set(results["task"]) == set(TASK_SCENARIOS)
+    assert set(results["force"]) == set(FORCE_SCENARIOS)
+
+
+def test_every_number_is_finite(smoke):
+    _, document = smoke
+    numbers = list(_numbers(document))
+    assert numbers
+    assert all(math.isfinite(x) for x in numbers)
+
+
+def test_times_and_ratios_are_positive(smoke):
+    _, document = smoke
+    results = document["results"]
+    for pair in JOINT_PAIRS:
+        for key in POSITIVE_JOINT:
+            assert results["joint"][pair][key] > 0, (pair, key)
+    for family in ("task", "force"):
+        for name, entry in results[family].items():
+            for key in POSITIVE_SCENARIO:
+                assert entry[key] > 0, (name, key)
+            assert entry["breakdown"]["top"], name
+    growth = results["growth"]
+    assert len(growth["wall_median_s"]) == 3
+    assert all(w > 0 for w in growth["wall_median_s"])
+    memory = results["memory"]["scenario_builds"]
+    assert len(memory["rss_kib"]) == results["memory"]["builds"]
+    assert all(kib > 0 for kib in memory["rss_kib"])
+
+
+def test_the_pairs_compare_identical_laws(smoke):
+    # Fairness, not speed: each pair's controllers give the same actuation.
+    _, document = smoke
+    assert document["unfair_comparisons"] == []
+    for entry in document["results"]["joint"].values():
+        assert entry["max_relative_actuation_difference"] <= 1e-9
+
+
+def test_every_target_is_reported(smoke):
+    stdout, document = smoke
+    names = [t["name"] for t in document["targets"]]
+    assert len(names) == len(JOINT_PAIRS) + len(FORCE_SCENARIOS) + 2
+    for target in document["targets"]:
+        assert isinstance(target["passed"], bool)
+        assert ("[PASS] " + target["name"]) in stdout or ("[FAIL] " + target["name"]) in stdout
