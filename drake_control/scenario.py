@@ -135,7 +135,8 @@ class ScenarioConfig:
     (pure position control against the wall, for comparison with 7.51)."""
 
     slide_speed: float = 0.05
-    """Tangential speed [m/s] of the pose trajectory of force-parallel."""
+    """Mean tangential speed [m/s] of the pose trajectory of force-parallel
+    (a minimum-jerk profile from rest to rest, peak 1.875 times the mean)."""
 
     sensor_filter_time_constant: float = 0.0
     """Wrist sensor low-pass time constant [s]."""
@@ -266,6 +267,8 @@ _SEGMENT = 1.0
 """Duration [s] of each joint-waypoint segment and of each task motion."""
 _HOLD = 0.5
 """Rest [s] before a reference starts to move."""
+_APPROACH = 1.5
+"""Time [s] force-parallel presses before it starts to slide."""
 _CIRCLE_RADIUS = 0.06
 """[m]; the circle lies behind home, away from the wall."""
 
@@ -495,8 +498,8 @@ def _task_path(config: ScenarioConfig, setup: RobotSetup, reference: str) -> Tas
         return Sequence([hold, PointToPoint(home, end, 1.0)])
     if reference == "circle":
         u, v = (np.array(d, float) for d in setup.circle_directions)
-        # The circle runs through home and lies behind it (centre at home - r u
-        # for u pointing away from the wall where u has an x part).
+        # The centre is home - r u: with u along +x the circle lies behind
+        # home, away from the wall.
         if "x" in setup.axes and u[setup.axes.index("x")] < 0:
             u = -u
         return Sequence([hold, Circle(home, _CIRCLE_RADIUS, u, v, duration=3.0)])
@@ -506,20 +509,13 @@ def _task_path(config: ScenarioConfig, setup: RobotSetup, reference: str) -> Tas
         target[setup.axes.index("x")] = config.wall.distance - _TIP_RADIUS + config.position_depth
         return Sequence([hold, PointToPoint(home, target, 1.0)])
     if reference == "slide":
-        tangent = np.array(setup.slide_direction, float)
-        distance = config.slide_speed * max(config.duration - 1.5, 0.0)
-        return (
-            Sequence(
-                [
-                    Hold(home, 1.5),
-                    PointToPoint(
-                        home, home + distance * tangent, max(config.duration - 1.5, 1e-3) * 1.0
-                    ),
-                ]
-            )
-            if distance > 0
-            else Hold(home)
-        )
+        # Press first (the approach takes about a second), then slide along
+        # the wall at `slide_speed` on average.
+        slide_time = config.duration - _APPROACH
+        if slide_time <= 0 or config.slide_speed == 0:
+            return Hold(home)
+        end = home + config.slide_speed * slide_time * np.array(setup.slide_direction)
+        return Sequence([Hold(home, _APPROACH), PointToPoint(home, end, slide_time)])
     raise AssertionError(reference)
 
 
