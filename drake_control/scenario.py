@@ -585,8 +585,6 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
         )
         path_source = None
     else:
-        if spec.family == "force" and reference not in _FORCE_REFERENCES:
-            raise AssertionError(reference)
         path = _task_path(config, robot_setup, reference)
         q0 = task.solve_ik(path.start, home_q)
         path_source = builder.AddNamedSystem("task_reference", TaskTrajectorySource(path))
