@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Sequence as SequenceOf
 
 import numpy as np
+from pydrake.polynomial import Polynomial
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 from pydrake.trajectories import PiecewisePolynomial
 
@@ -31,7 +32,12 @@ def _positive(name: str, value: float) -> float:
 
 
 def joint_trajectory(waypoints, segment_duration: float, hold: float = 0.0) -> PiecewisePolynomial:
-    """Returns a C2 cubic spline through joint `waypoints`, at rest at both ends.
+    """Returns minimum-jerk (quintic) segments through joint `waypoints`.
+
+    Each segment starts and ends at rest (zero velocity and acceleration), so
+    the trajectory is twice continuously differentiable, and after its end
+    the reference acceleration is exactly zero (a TrajectorySource holds the
+    end values).
 
     Args:
         waypoints: k configurations (k x n); one configuration gives a constant.
@@ -43,17 +49,25 @@ def joint_trajectory(waypoints, segment_duration: float, hold: float = 0.0) -> P
         raise ValueError("joint waypoints must be finite")
     if points.shape[0] == 1:
         return PiecewisePolynomial(points.T)
-    segment_duration = _positive("segment_duration", segment_duration)
+    T = _positive("segment_duration", segment_duration)
     hold = float(hold)
     if hold < 0:
         raise ValueError(f"hold must be >= 0 s, got {hold}")
+    # q(t) = q_i + (q_i+1 - q_i) (10 tau^3 - 15 tau^4 + 6 tau^5), tau = (t - t_i) / T.
+    segments = [
+        np.array(
+            [
+                [Polynomial([a, 0, 0, 10 * d / T**3, -15 * d / T**4, 6 * d / T**5])]
+                for a, d in zip(start, end - start, strict=True)
+            ]
+        )
+        for start, end in zip(points[:-1], points[1:], strict=True)
+    ]
+    breaks = list(hold + T * np.arange(points.shape[0]))
     if hold > 0:
-        points = np.vstack([points[:1], points])
-    breaks = np.arange(points.shape[0], dtype=float) * segment_duration
-    if hold > 0:
-        breaks[1:] += hold - segment_duration
-    zero = np.zeros((points.shape[1], 1))
-    return PiecewisePolynomial.CubicWithContinuousSecondDerivatives(breaks, points.T, zero, zero)
+        segments.insert(0, np.array([[Polynomial([a])] for a in points[0]]))
+        breaks.insert(0, 0.0)
+    return PiecewisePolynomial(segments, breaks)
 
 
 def minimum_jerk(tau: float) -> tuple[float, float, float]:

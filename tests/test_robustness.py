@@ -57,7 +57,8 @@ def test_inverse_dynamics_needs_its_pd_terms_under_model_error(robot, payload_ru
     """7.18: the PD terms 'suppress the error arising because of the imperfectly
     modeled dynamics'; feed-forward alone (Kp = Kd = 0) drifts away."""
     with_pd = payload_runs(robot, "joint-inverse-dynamics").metrics["max_joint_error_rad"]
-    without = payload_runs(robot, "joint-inverse-dynamics", kp=0.0, kd=0.0)
+    # (1.5 s: later the drifting arm runs into the wall.)
+    without = payload_runs(robot, "joint-inverse-dynamics", kp=0.0, kd=0.0, duration=1.5)
     assert without.metrics["max_joint_error_rad"] > 5 * with_pd, (with_pd, without.metrics)
 
 
