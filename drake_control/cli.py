@@ -195,7 +195,12 @@ def _run(args) -> int:
     if plot is not None:
         from drake_control.plotting import plot_result
 
-        plot_result(result, plot)
+        plot_result(
+            result,
+            plot,
+            kind=scenarios.CONTROLLERS[config.controller].family,
+            title=f"{config.controller} on {config.robot}",
+        )
         print(f"wrote {plot}")
     if meshcat is not None and not args.no_meshcat and sys.stdin.isatty():
         input(f"The recording is published at {meshcat.web_url()}; press Enter to quit. ")

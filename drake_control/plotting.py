@@ -160,7 +160,9 @@ def plot_result(
     panels.append("actuation")
 
     figure = Figure(figsize=(_WIDTH, _PANEL_HEIGHT * len(panels) + 0.6), layout="constrained")
-    axes = dict(zip(panels, figure.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]))
+    axes = dict(
+        zip(panels, figure.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0], strict=True)
+    )
     if "joint" in axes:
         _joint_error_panel(axes["joint"], result)
     if "position" in axes:
@@ -177,7 +179,7 @@ def plot_result(
 
 
 def error_norms(result: Result) -> dict[str, np.ndarray]:
-    """Returns the norms over time of the joint [rad], position [mm] and orientation [deg] errors."""
+    """Returns the norms over time of the joint [rad], position [mm], orientation [deg] errors."""
     is_position, is_angle = _axis_masks(result)
     error = task_error(result)
     norms = {
@@ -226,12 +228,15 @@ def plot_comparison(
     panels = norm_panels + (["force", "tangent"] if force else [])
 
     figure = Figure(figsize=(_WIDTH, _PANEL_HEIGHT * len(panels) + 0.6), layout="constrained")
-    axes = dict(zip(panels, figure.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]))
+    axes = dict(
+        zip(panels, figure.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0], strict=True)
+    )
     for panel in norm_panels:
         for name, r in motion.items():
             if panel in norms[name]:
                 axes[panel].plot(r.t, norms[name][panel], label=name)
-        _finish(axes[panel], *_NORM_LABELS[panel])
+        # One legend per group of panels: the lines are the same laws.
+        _finish(axes[panel], *_NORM_LABELS[panel], legend=panel == norm_panels[0])
     if force:
         references = set()
         for name, r in force.items():
@@ -244,7 +249,7 @@ def plot_comparison(
         for value in sorted(references):
             axes["force"].axhline(value, color="k", ls=":", label=f"f_r = {value:g} N")
         _finish(axes["force"], "force on wall, x [N]", "Contact force along the wall normal")
-        _finish(axes["tangent"], "|x_d - x| [mm]", "Tangential tracking error norm")
+        _finish(axes["tangent"], "|x_d - x| [mm]", "Tangential tracking error norm", legend=False)
     axes[panels[-1]].set_xlabel("time t [s]")
     figure.suptitle(title or f"Comparison of {len(results)} control laws")
     return _save(figure, filename)

@@ -1,0 +1,117 @@
+"""Regenerates the README's pictures in docs/.
+
+* ``arm_at_wall.png``: force-parallel on arm6 (2.5 s, 10 N on the wall while
+  sliding), recorded in MeshCat as ``drake-control run --html`` does, the
+  playback page rendered by headless Chromium at the end of the recording.
+* ``compare_joint.png``: the four joint-space laws on arm6
+  (`drake_control.plotting.plot_comparison`).
+
+Usage (from the repository root; Chromium: ``apt-get install chromium``)::
+
+    .venv/bin/python docs/make_images.py [arm_at_wall] [compare_joint]
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from drake_control import build_scenario, load_scenario, simulate
+from drake_control.cli import SECTIONS
+from drake_control.plotting import plot_comparison
+
+DOCS = Path(__file__).resolve().parent
+
+CAMERA = ([0.25, -1.0, 0.75], [0.55, 0.1, 0.42])
+"""MeshCat camera position and target in world [m]: beside and behind the arm,
+looking at the tool tip on the wall's face (x = 0.6 m)."""
+WINDOW = (1024, 768)
+
+
+def chromium_screenshot(page: Path, png: Path, attempts: int = 4, timeout: float = 90.0):
+    """Screenshots `page` with headless Chromium (the command of DESIGN.md section 8).
+
+    The one-shot ``--virtual-time-budget`` command sometimes never exits (a
+    Chromium race with the page's ``fetch("data:...")``), so each attempt has
+    a timeout and a fresh profile.
+    """
+    chromium = shutil.which("chromium")
+    if chromium is None:
+        raise SystemExit("chromium is not installed (apt-get install chromium)")
+    for attempt in range(1, attempts + 1):
+        with tempfile.TemporaryDirectory() as profile:
+            command = [
+                chromium,
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--enable-unsafe-swiftshader",
+                "--use-angle=swiftshader",
+                "--no-first-run",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+                f"--user-data-dir={profile}",
+                f"--window-size={WINDOW[0]},{WINDOW[1]}",
+                "--virtual-time-budget=8000",
+                f"--screenshot={png}",
+                page.resolve().as_uri(),
+            ]
+            png.unlink(missing_ok=True)
+            try:
+                subprocess.run(command, capture_output=True, timeout=timeout, check=True)
+            except subprocess.TimeoutExpired:
+                print(f"chromium hung (attempt {attempt} of {attempts})", file=sys.stderr)
+                continue
+            if png.is_file() and png.stat().st_size > 0:
+                return
+    raise SystemExit(f"chromium did not write {png} in {attempts} attempts")
+
+
+def arm_at_wall(out: Path = DOCS / "arm_at_wall.png"):
+    """force-parallel on arm6 for 2.5 s, recorded and screenshot at its last frame."""
+    from pydrake.geometry import Meshcat
+
+    meshcat = Meshcat()
+    scenario = build_scenario(load_scenario("force-parallel", robot="arm6", duration=2.5), meshcat)
+    meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=False)
+    result = simulate(scenario)
+    meshcat.StopRecording()
+    meshcat.PublishRecording()
+    meshcat.SetCameraPose(*CAMERA)
+    force = result.metrics["steady_contact_force_N"]
+    print(f"force-parallel, arm6: steady contact force {force:.2f} N")
+    with tempfile.TemporaryDirectory() as folder:
+        page = Path(folder) / "arm_at_wall.html"
+        page.write_text(meshcat.StaticHtml())
+        chromium_screenshot(page, out)
+    print(f"wrote {out}")
+
+
+def compare_joint(out: Path = DOCS / "compare_joint.png"):
+    """The joint-space laws of section 7.1 on arm6, default scenarios (4 s)."""
+    results = {name: simulate(load_scenario(name, robot="arm6")) for name in SECTIONS["joint"]}
+    plot_comparison(results, out, title="Joint-space laws on arm6 (drake-control compare joint)")
+    print(f"wrote {out}")
+
+
+IMAGES = {"arm_at_wall": arm_at_wall, "compare_joint": compare_joint}
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("images", nargs="*", help=f"some of: {', '.join(IMAGES)} (default: all)")
+    args = parser.parse_args(argv)
+    unknown = sorted(set(args.images) - set(IMAGES))
+    if unknown:
+        parser.error(f"unknown image(s) {', '.join(unknown)}; valid: {', '.join(IMAGES)}")
+    for name in args.images or IMAGES:
+        IMAGES[name]()
+
+
+if __name__ == "__main__":
+    main()
