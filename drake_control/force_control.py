@@ -51,7 +51,10 @@ class WristForceSensor(LeafSystem):
     zero-mean Gaussian noise (`noise_stddev` per axis, drawn from `seed` and
     the step index, so runs repeat exactly) and a transport delay of
     `delay_steps` periods make the output a discrete state sampled every
-    `period` (a FIFO of the last readings, in the Context).
+    `period` (a FIFO of the last readings, in the Context). So does a tare:
+    the reading at the first sample at or after `tare_time` (choose a time
+    when the robot moves slowly in free space) becomes the sensor's zero,
+    which removes what the tool model leaves, such as an unmodelled payload.
 
     .. pydrake_system::
 
@@ -75,6 +78,7 @@ class WristForceSensor(LeafSystem):
         noise_stddev: noise standard deviation [N, N m] (0: none).
         seed: the noise seed.
         delay_steps: extra delay of the reading, in periods (0: none).
+        tare_time: time [s] of the tare, or None for no tare.
     """
 
     def __init__(
@@ -88,6 +92,7 @@ class WristForceSensor(LeafSystem):
         noise_stddev: float = 0.0,
         seed: int = 0,
         delay_steps: int = 0,
+        tare_time: float | None = None,
     ):
         super().__init__()
         self.task = task
@@ -123,8 +128,16 @@ class WristForceSensor(LeafSystem):
         if int(delay_steps) != delay_steps or delay_steps < 0:
             raise ValueError(f"delay_steps must be a whole number >= 0, got {delay_steps}")
         self.delay_steps = int(delay_steps)
+        if tare_time is not None and not (np.isfinite(tare_time) and tare_time >= 0):
+            raise ValueError(f"tare_time must be None or a time >= 0 s, got {tare_time}")
+        self.tare_time = tare_time
         self._m = m
-        if self.filter_time_constant > 0 or self.noise_stddev > 0 or self.delay_steps > 0:
+        if (
+            self.filter_time_constant > 0
+            or self.noise_stddev > 0
+            or self.delay_steps > 0
+            or self.tare_time is not None
+        ):
             self._alpha = (
                 -np.expm1(-self.period / self.filter_time_constant)
                 if self.filter_time_constant > 0
@@ -132,6 +145,7 @@ class WristForceSensor(LeafSystem):
             )
             # [newest filtered reading, ..., the reading delay_steps periods old]
             self._state = self.DeclareDiscreteState(m * (self.delay_steps + 1))
+            self._tare = self.DeclareDiscreteState(m + 1)  # [zero offset; 1 once tared]
             self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._UpdateReading)
             self._measured_force = self.DeclareVectorOutputPort(
                 "measured_force",
@@ -210,6 +224,16 @@ class WristForceSensor(LeafSystem):
             step = int(round(context.get_time() / self.period))
             rng = np.random.default_rng((self.seed, step))
             reading = reading + rng.normal(0.0, self.noise_stddev, reading.size)
+        tare = context.get_discrete_state(self._tare).get_value()
+        if (
+            self.tare_time is not None
+            and tare[-1] == 0.0
+            and context.get_time() >= self.tare_time - 1e-12
+            and self._reaction_forces.Eval(context)[self._joint_index].get_coeffs().any()
+        ):
+            tare = np.concatenate([reading, [1.0]])
+            discrete_state.set_value(self._tare, tare)
+        reading = reading - tare[:-1]
         fifo = context.get_discrete_state(0).get_value()
         newest = fifo[: self._m]
         discrete_state.set_value(

@@ -147,6 +147,9 @@ class ScenarioConfig:
     sensor_delay_steps: int = 0
     """Extra delay of the wrist sensor's reading, in plant steps."""
 
+    sensor_tare_time: float = -1.0
+    """Time [s] at which the wrist sensor is zeroed (negative: never)."""
+
     admittance_continuous: bool = False
     """Integrate the admittance as a continuous state instead of its exact
     discrete step (slower: see benchmarks/)."""
@@ -687,6 +690,7 @@ def _add_force_loop(builder, config, plant, robot, task, controller, path_source
             noise_stddev=config.sensor_noise,
             seed=config.seed,
             delay_steps=config.sensor_delay_steps,
+            tare_time=config.sensor_tare_time if config.sensor_tare_time >= 0 else None,
         ),
     )
     builder.Connect(

@@ -246,3 +246,18 @@ def test_continuous_admittance_gives_the_same_force():
     continuous = simulate(load_scenario("force-direct", admittance_continuous=True, **base))
     assert abs(_steady(continuous) - _steady(discrete)) < 0.01
     assert np.abs(continuous.x - discrete.x).max() < 1e-4
+
+
+def test_tare_removes_an_unmodelled_payload_from_the_reading():
+    """A 0.5 kg payload at the tip lies outside the sensor's tool model: the
+    tool holds it up, so the sensor reads the force the tool exerts on it,
+    +m g = 4.9 N along z. Zeroing the sensor at 0.1 s, in free space, removes
+    that, and the force along x is still held."""
+    base = dict(robot="planar2", payload_mass=0.5, duration=2.5)
+    plain = simulate(load_scenario("force-direct", **base))
+    tared = simulate(load_scenario("force-direct", sensor_tare_time=0.1, **base))
+    free = (plain.t > 0.15) & (plain.t < 0.5)
+    z = plain.axes.index("z")
+    assert plain.force_measured[free, z].mean() == pytest.approx(0.5 * 9.81, rel=0.01)
+    assert abs(tared.force_measured[free, z].mean()) < 0.05
+    assert abs(_steady(tared) - 10.0) < 0.2
