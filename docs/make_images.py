@@ -22,6 +22,7 @@ from pathlib import Path
 
 from drake_control import build_scenario, load_scenario, simulate
 from drake_control.cli import SECTIONS
+from drake_control.playback import CHROMIUM_FLAGS
 from drake_control.plotting import plot_comparison
 
 DOCS = Path(__file__).resolve().parent
@@ -46,15 +47,7 @@ def chromium_screenshot(page: Path, png: Path, attempts: int = 4, timeout: float
         with tempfile.TemporaryDirectory() as profile:
             command = [
                 chromium,
-                "--headless",
-                "--no-sandbox",
-                "--disable-gpu",
-                "--enable-unsafe-swiftshader",
-                "--use-angle=swiftshader",
-                "--no-first-run",
-                "--disable-background-networking",
-                "--disable-component-update",
-                "--disable-sync",
+                *CHROMIUM_FLAGS,
                 f"--user-data-dir={profile}",
                 f"--window-size={WINDOW[0]},{WINDOW[1]}",
                 "--virtual-time-budget=8000",

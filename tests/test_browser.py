@@ -37,6 +37,7 @@ import pytest
 
 from drake_control import make_controller_model
 from drake_control.cli import main
+from drake_control.playback import CHROMIUM_FLAGS as HEADLESS_FLAGS
 
 ROBOT = "arm6"
 DURATION = 0.5
@@ -59,18 +60,7 @@ BODIES = {
 }
 """The robot's bodies (models/*.sdf); each one carries visual geometry."""
 
-CHROMIUM_FLAGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--enable-unsafe-swiftshader",
-    "--use-angle=swiftshader",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    f"--window-size={WIDTH},{HEIGHT}",
-]
+CHROMIUM_FLAGS = [*HEADLESS_FLAGS, f"--window-size={WIDTH},{HEIGHT}"]
 """DESIGN.md section 8 (without the one-shot --virtual-time-budget/--screenshot)."""
 TIMEOUT = 120.0
 """Limit [s] of the whole browser session."""
