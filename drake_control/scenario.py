@@ -159,7 +159,10 @@ class ScenarioConfig:
 
 
 def _check_finite_number(name: str, value, *, minimum: float | None = None, strict=False):
-    value = float(value)
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"ScenarioConfig.{name} must be a number, got {value!r}") from None
     if not np.isfinite(value):
         raise ValueError(f"ScenarioConfig.{name} must be finite, got {value}")
     if minimum is not None and (value <= minimum if strict else value < minimum):

@@ -273,6 +273,7 @@ def test_yaml_file_round_trip(tmp_path):
     "overrides, match",
     [
         (dict(duration=-1.0), "duration must be > 0"),
+        (dict(duration="long"), "duration must be a number, got 'long'"),
         (dict(time_step=0.0), "time_step must be > 0"),
         (dict(control_period=0.0005), "control_period"),
         (dict(controller="nope"), "valid controllers: joint-pd"),
