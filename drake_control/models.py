@@ -165,8 +165,11 @@ class WallConfig:
 
     def __post_init__(self):
         for name in ("distance", "offset", "hydroelastic_modulus", "dissipation", "friction"):
-            if not np.isfinite(getattr(self, name)):
-                raise ValueError(f"WallConfig.{name} must be finite, got {getattr(self, name)}")
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"WallConfig.{name} must be a number, got {value!r}")
+            if not np.isfinite(value):
+                raise ValueError(f"WallConfig.{name} must be finite, got {value}")
         if self.hydroelastic_modulus <= 0:
             raise ValueError(
                 f"WallConfig.hydroelastic_modulus must be > 0 Pa, got {self.hydroelastic_modulus}"
