@@ -7,6 +7,7 @@ built wheel alike.
 """
 
 import dataclasses
+import numbers
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -166,7 +167,7 @@ class WallConfig:
     def __post_init__(self):
         for name in ("distance", "offset", "hydroelastic_modulus", "dissipation", "friction"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
                 raise ValueError(f"WallConfig.{name} must be a number, got {value!r}")
             if not np.isfinite(value):
                 raise ValueError(f"WallConfig.{name} must be finite, got {value}")
