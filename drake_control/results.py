@@ -84,7 +84,10 @@ class Result:
     ``q_desired`` is the inverse kinematics of ``x_desired`` (the chapter's
     Fig. 7.1), NaN where that pose has no solution (counted in
     ``metrics["unreachable_reference_samples"]``). Forces are zero where a
-    scenario has no force loop.
+    scenario has no force loop. ``actuation`` is what the plant applied,
+    after its effort limits, over the step that ended at ``t`` (the plant's
+    sampled output: zeros in row 0, before the first step); likewise the
+    wrist sensor's reading is one step old.
     """
 
     t: np.ndarray
