@@ -11,7 +11,8 @@ from collections.abc import Sequence as SequenceOf
 
 import numpy as np
 from pydrake.polynomial import Polynomial
-from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import Demultiplexer, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 
@@ -53,21 +54,31 @@ def joint_trajectory(waypoints, segment_duration: float, hold: float = 0.0) -> P
     hold = float(hold)
     if hold < 0:
         raise ValueError(f"hold must be >= 0 s, got {hold}")
-    # q(t) = q_i + (q_i+1 - q_i) (10 tau^3 - 15 tau^4 + 6 tau^5), tau = (t - t_i) / T.
-    segments = [
-        np.array(
-            [
-                [Polynomial([a, 0, 0, 10 * d / T**3, -15 * d / T**4, 6 * d / T**5])]
-                for a, d in zip(start, end - start, strict=True)
-            ]
-        )
-        for start, end in zip(points[:-1], points[1:], strict=True)
+    pieces = [
+        (T, _minimum_jerk_coefficients(a, b - a, T))
+        for a, b in zip(points[:-1], points[1:], strict=True)
     ]
-    breaks = list(hold + T * np.arange(points.shape[0]))
     if hold > 0:
-        segments.insert(0, np.array([[Polynomial([a])] for a in points[0]]))
-        breaks.insert(0, 0.0)
-    return PiecewisePolynomial(segments, breaks)
+        pieces.insert(0, (hold, points[0][:, None]))
+    return _piecewise_polynomial(pieces)
+
+
+def _minimum_jerk_coefficients(x0: np.ndarray, delta: np.ndarray, T: float) -> np.ndarray:
+    """Returns the (m, 6) coefficients in t of x0 + delta (10 tau^3 - 15 tau^4 + 6 tau^5),
+    tau = t / T: at rest (zero velocity and acceleration) at t = 0 and t = T."""
+    zero = np.zeros_like(x0)
+    return np.stack(
+        [x0, zero, zero, 10 * delta / T**3, -15 * delta / T**4, 6 * delta / T**5], axis=1
+    )
+
+
+def _piecewise_polynomial(pieces) -> PiecewisePolynomial:
+    """Returns the PiecewisePolynomial of consecutive (duration, (m, k) coefficients) pieces."""
+    pieces = [(duration, c) for duration, c in pieces if duration > 0]
+    breaks = np.concatenate([[0.0], np.cumsum([duration for duration, _ in pieces])])
+    return PiecewisePolynomial(
+        [np.array([[Polynomial(row)] for row in c]) for _, c in pieces], list(breaks)
+    )
 
 
 def minimum_jerk(tau: float) -> tuple[float, float, float]:
@@ -87,6 +98,11 @@ class TaskPath:
     def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Returns (x_r, x'_r, x''_r) at time `t` from the path's start."""
         raise NotImplementedError
+
+    def polynomial_pieces(self) -> list | None:
+        """Returns [(duration, (m, k) coefficients in local time)], or None if
+        the path is not piecewise polynomial."""
+        return None
 
     @property
     def start(self) -> np.ndarray:
@@ -108,6 +124,9 @@ class Hold(TaskPath):
         zero = np.zeros_like(self._x)
         return self._x.copy(), zero, zero.copy()
 
+    def polynomial_pieces(self):
+        return [(self.duration, self._x[:, None])]
+
 
 class PointToPoint(TaskPath):
     """A straight line from `x0` to `x1` with a minimum-jerk time profile.
@@ -125,6 +144,9 @@ class PointToPoint(TaskPath):
         s, ds, dds = minimum_jerk(t / self.duration)
         T = self.duration
         return self._x0 + s * self._delta, ds / T * self._delta, dds / T**2 * self._delta
+
+    def polynomial_pieces(self):
+        return [(self.duration, _minimum_jerk_coefficients(self._x0, self._delta, self.duration))]
 
 
 class Circle(TaskPath):
@@ -175,6 +197,10 @@ class Sequence(TaskPath):
         segment = self._segments[index]
         local = min(max(t - self._starts[index], 0.0), segment.duration)
         return segment.evaluate(local)
+
+    def polynomial_pieces(self):
+        pieces = [segment.polynomial_pieces() for segment in self._segments]
+        return None if any(p is None for p in pieces) else [p for ps in pieces for p in ps]
 
 
 class ReferenceOutputs:
@@ -229,3 +255,42 @@ class TaskTrajectorySource(ReferenceOutputs, LeafSystem):
             output.SetFromVector(self._evaluate(context.get_time())[order])
 
         return calc
+
+
+class PolynomialTaskSource(ReferenceOutputs, Diagram):
+    """A piecewise-polynomial task path played by Drake's C++ ``TrajectorySource``.
+
+    The same outputs as `TaskTrajectorySource` (pose, velocity, acceleration;
+    the ends held outside [0, duration]), without Python in the loop.
+
+    Args:
+        path: a TaskPath whose `polynomial_pieces` is not None.
+    """
+
+    def __init__(self, path: TaskPath):
+        super().__init__()
+        pieces = path.polynomial_pieces()
+        if pieces is None:
+            raise ValueError(f"{type(path).__name__} is not piecewise polynomial")
+        self.path = path
+        m = path.start.size
+        if any(duration > 0 for duration, _ in pieces):
+            trajectory = _piecewise_polynomial(pieces)
+        else:
+            trajectory = PiecewisePolynomial(path.start[:, None])
+        builder = DiagramBuilder()
+        source = builder.AddNamedSystem(
+            "trajectory", TrajectorySource(trajectory, output_derivative_order=2)
+        )
+        split = builder.AddNamedSystem("split", Demultiplexer([m, m, m]))
+        builder.Connect(source.get_output_port(), split.get_input_port())
+        for i, name in enumerate(("pose", "velocity", "acceleration")):
+            builder.ExportOutput(split.get_output_port(i), name)
+        builder.BuildInto(self)
+
+
+def task_reference_source(path: TaskPath) -> TaskTrajectorySource | PolynomialTaskSource:
+    """Returns the system that outputs `path`: in C++ where it is piecewise polynomial."""
+    if path.polynomial_pieces() is None:
+        return TaskTrajectorySource(path)
+    return PolynomialTaskSource(path)

@@ -51,8 +51,8 @@ from drake_control.references import (
     PointToPoint,
     Sequence,
     TaskPath,
-    TaskTrajectorySource,
     joint_trajectory,
+    task_reference_source,
 )
 from drake_control.results import ContactForceMonitor, Result, make_result
 from drake_control.task_control import (
@@ -593,7 +593,7 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
     else:
         path = _task_path(config, robot_setup, reference)
         q0 = task.solve_ik(path.start, home_q)
-        path_source = builder.AddNamedSystem("task_reference", TaskTrajectorySource(path))
+        path_source = builder.AddNamedSystem("task_reference", task_reference_source(path))
 
     if config.initial_offset:
         offset = np.asarray(config.initial_offset, float)

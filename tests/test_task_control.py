@@ -243,3 +243,40 @@ def test_measured_force_port_only_with_force_linearization():
     task = _task("planar2")
     with pytest.raises(RuntimeError, match="use_measured_force=True"):
         TaskInverseDynamicsController(task, 1.0, 1.0).get_input_port_measured_force()
+
+
+def test_polynomial_paths_play_the_same_in_cpp_as_in_python():
+    """A piecewise-polynomial path (holds, point-to-point) runs in Drake's C++
+    TrajectorySource; it outputs exactly what the Python source computes."""
+    from drake_control.references import (
+        Circle,
+        Hold,
+        PointToPoint,
+        PolynomialTaskSource,
+        Sequence,
+        TaskTrajectorySource,
+        task_reference_source,
+    )
+
+    home, end = np.array([0.5, 0.4, 0.1]), np.array([0.6, 0.2, -0.3])
+    path = Sequence([Hold(home, 0.5), PointToPoint(home, end, 1.5), Hold(end, 0.5)])
+    cpp, python = PolynomialTaskSource(path), TaskTrajectorySource(path)
+    for t in np.linspace(-0.5, 3.5, 41):
+        values = []
+        for system in (cpp, python):
+            context = system.CreateDefaultContext()
+            context.SetTime(t)
+            values.append(
+                [
+                    port.Eval(context)
+                    for port in (
+                        system.get_output_port_pose(),
+                        system.get_output_port_velocity(),
+                        system.get_output_port_acceleration(),
+                    )
+                ]
+            )
+        np.testing.assert_allclose(values[0], values[1], rtol=1e-12, atol=1e-12)
+    assert isinstance(task_reference_source(path), PolynomialTaskSource)
+    circle = Circle(home, 0.05, [1, 0, 0], [0, 1, 0], duration=1.0)
+    assert isinstance(task_reference_source(circle), TaskTrajectorySource)
