@@ -68,7 +68,7 @@ from pathlib import Path
 from unittest import mock
 
 import numpy as np
-from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+from pydrake.multibody.plant import AddMultibodyPlant
 from pydrake.multibody.tree import JointIndex, MultibodyForces
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.controllers import (
@@ -101,27 +101,21 @@ from drake_control import (
     simulate,
 )
 from drake_control import scenario as scenario_module
+from drake_control.cli import SECTIONS as CLI_SECTIONS
 from drake_control.gains import joint_gains, unit_gains
-from drake_control.references import joint_trajectory
-from drake_control.scenario import ROBOT_SETUPS
+from drake_control.scenario import (
+    CONTROLLERS,
+    ROBOT_SETUPS,
+    joint_waypoint_trajectory,
+    plant_config,
+)
 
 ROBOT = "arm6"
 TIME_STEP = 1e-3
-PLANT_CONFIG = dict(
-    time_step=TIME_STEP,
-    contact_model="hydroelastic_with_fallback",
-    discrete_contact_approximation="lagged",
-)
-"""The scenarios' plant (scenario.build_scenario)."""
-JOINT_NATURAL_FREQUENCY = 12.0
-"""[rad/s], the joint scenarios' default (scenario.CONTROLLERS)."""
-TASK_SCENARIOS = (
-    "task-transposed-jacobian",
-    "task-inverse-jacobian",
-    "task-pd-gravity",
-    "task-inverse-dynamics",
-)
-FORCE_SCENARIOS = ("force-direct", "force-parallel")
+JOINT_NATURAL_FREQUENCY = CONTROLLERS["joint-pd"].natural_frequency
+"""[rad/s], the joint scenarios' default."""
+TASK_SCENARIOS = CLI_SECTIONS["task"]
+FORCE_SCENARIOS = CLI_SECTIONS["force"]
 SECTIONS = ("joint", "task", "force", "growth", "memory")
 
 # Targets (the issue): limit, aim.
@@ -191,7 +185,7 @@ def alternate(candidates: dict, repeats: int, warm_up: bool = True) -> tuple[dic
 
 def add_scene(builder: DiagramBuilder, wall: WallConfig | None = None, payload_mass: float = 0.0):
     """The scenarios' scene: the discrete plant (SAP, hydroelastic) with arm6 and the wall."""
-    plant, _ = AddMultibodyPlant(MultibodyPlantConfig(**PLANT_CONFIG), builder)
+    plant, _ = AddMultibodyPlant(plant_config(TIME_STEP), builder)
     instance = add_robot(plant, ROBOT)
     if payload_mass:
         from drake_control.models import add_payload
@@ -615,9 +609,7 @@ def bench_joint(settings: Settings) -> dict:
     n = model.num_velocities()
     task = TaskSpace(model, axes=setup.axes)
     home = task.solve_ik(setup.home_pose, setup.ik_guess)
-    segment = getattr(scenario_module, "_SEGMENT", 1.0)
-    hold = getattr(scenario_module, "_HOLD", 0.5)
-    trajectory = joint_trajectory(home + np.array(setup.joint_offsets), segment, hold=hold)
+    trajectory = joint_waypoint_trajectory(ROBOT, home)
     kp, kd = joint_gains(model, home, JOINT_NATURAL_FREQUENCY, 1.0)
     kp_unit, kd_unit = unit_gains(n, JOINT_NATURAL_FREQUENCY, 1.0)
     damping = _joint_damping(model)

@@ -27,6 +27,7 @@ from pydrake.systems.primitives import (
     VectorLogSink,
     ZeroOrderHold,
 )
+from pydrake.trajectories import PiecewisePolynomial
 
 from drake_control.controller_base import as_gain
 from drake_control.force_control import ForceAdmittance, ParallelComposition, WristForceSensor
@@ -533,6 +534,24 @@ def _default_reference(config: ScenarioConfig) -> str:
     return config.reference or _DEFAULTS[config.controller]["reference"]
 
 
+def plant_config(time_step: float) -> MultibodyPlantConfig:
+    """The scenarios' plant: discrete at `time_step` [s], hydroelastic contact with
+    point-contact fallback, solved by SAP (the "lagged" approximation, with
+    Hunt-Crossley dissipation)."""
+    return MultibodyPlantConfig(
+        time_step=time_step,
+        contact_model="hydroelastic_with_fallback",
+        discrete_contact_approximation="lagged",
+    )
+
+
+def joint_waypoint_trajectory(robot: str, home_q: np.ndarray) -> PiecewisePolynomial:
+    """The joint scenarios' reference "waypoints": the robot's waypoint offsets
+    from `home_q`, one segment each after a rest."""
+    waypoints = np.asarray(home_q) + np.array(ROBOT_SETUPS[check_robot(robot)].joint_offsets)
+    return joint_trajectory(waypoints, _SEGMENT, hold=_HOLD)
+
+
 def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Scenario:
     """Builds the diagram of `config`; with `meshcat`, visualizes it there.
 
@@ -546,14 +565,7 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
     reference = _default_reference(config)
 
     builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlant(
-        MultibodyPlantConfig(
-            time_step=config.time_step,
-            contact_model="hydroelastic_with_fallback",
-            discrete_contact_approximation="lagged",
-        ),
-        builder,
-    )
+    plant, scene_graph = AddMultibodyPlant(plant_config(config.time_step), builder)
     robot = add_robot(plant, config.robot)
     add_payload(plant, robot, config.payload_mass)
     add_wall(plant, config.wall)
@@ -580,8 +592,7 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
         if reference == "hold":
             trajectory = joint_trajectory([home_q], _SEGMENT)
         else:
-            waypoints = home_q + np.array(robot_setup.joint_offsets)
-            trajectory = joint_trajectory(waypoints, _SEGMENT, hold=_HOLD)
+            trajectory = joint_waypoint_trajectory(config.robot, home_q)
         q0 = trajectory.value(0.0).reshape(-1)
         state_source = builder.AddNamedSystem(
             "joint_reference", TrajectorySource(trajectory, output_derivative_order=1)

@@ -13,16 +13,13 @@ from pathlib import Path
 
 import pytest
 
+from drake_control.cli import SECTIONS
+
 BENCHMARK = Path(__file__).resolve().parents[1] / "benchmarks" / "run.py"
 
 JOINT_PAIRS = ("pd-refvel", "pd-gravity", "inverse-dynamics")
-TASK_SCENARIOS = (
-    "task-transposed-jacobian",
-    "task-inverse-jacobian",
-    "task-pd-gravity",
-    "task-inverse-dynamics",
-)
-FORCE_SCENARIOS = ("force-direct", "force-parallel")
+TASK_SCENARIOS = SECTIONS["task"]
+FORCE_SCENARIOS = SECTIONS["force"]
 POSITIVE_JOINT = (
     "ours_median_s",
     "drake_median_s",
