@@ -35,17 +35,12 @@ def _steady(result, column=0, signal="force_contact"):
     return float(np.mean(getattr(result, signal)[result.t >= result.t[-1] - STEADY, column]))
 
 
-@pytest.fixture(scope="module")
-def force_runs():
-    cache = {}
+@pytest.fixture
+def force_runs(scenario_run):
+    """force-direct on one of `WALLS`, each run once per session."""
 
     def run(robot, wall_name, **overrides):
-        key = (robot, wall_name, tuple(sorted(overrides.items())))
-        if key not in cache:
-            cache[key] = simulate(
-                load_scenario("force-direct", robot=robot, wall=WALLS[wall_name], **overrides)
-            )
-        return cache[key]
+        return scenario_run("force-direct", robot, wall=WALLS[wall_name], **overrides)
 
     return run
 

@@ -30,15 +30,12 @@ from drake_control.scenario import ROBOT_SETUPS
 JOINT_LAWS = ("joint-pd", "joint-pd-gravity", "joint-inverse-dynamics")
 
 
-@pytest.fixture(scope="module")
-def payload_runs():
-    cache = {}
+@pytest.fixture
+def payload_runs(scenario_run):
+    """A joint law with a 2 kg payload the controller's model lacks, run once per session."""
 
     def run(robot, law, **overrides):
-        key = (robot, law, tuple(sorted(overrides.items())))
-        if key not in cache:
-            cache[key] = simulate(load_scenario(law, robot=robot, payload_mass=2.0, **overrides))
-        return cache[key]
+        return scenario_run(law, robot, payload_mass=2.0, **overrides)
 
     return run
 
