@@ -318,12 +318,12 @@ def _transposed_jacobian(setup: "_Setup"):
     kp, _ = setup.gains(
         task_gains(setup.task, setup.q0, *setup.bandwidth(), inertia="task"), uses_kd=False
     )
-    return TransposedJacobianController(setup.task, kp, setup.config.kd or 0.0)
+    return TransposedJacobianController(setup.task, kp, setup.optional_kd())
 
 
 def _inverse_jacobian(setup: "_Setup"):
     kp, _ = setup.gains(joint_gains(setup.model, setup.q0, *setup.bandwidth()), uses_kd=False)
-    return InverseJacobianController(setup.task, kp, setup.config.kd or 0.0)
+    return InverseJacobianController(setup.task, kp, setup.optional_kd())
 
 
 def _task_pd_gravity(setup: "_Setup"):
@@ -477,6 +477,10 @@ class _Setup:
     def bandwidth(self) -> tuple[float, float]:
         omega = self.config.natural_frequency or self.spec.natural_frequency
         return omega, self.config.damping_ratio
+
+    def optional_kd(self):
+        """The configured damping of the P laws 7.23 and 7.27 (off unless given)."""
+        return 0.0 if self.config.kd is None else self.config.kd
 
     def gains(self, defaults, uses_kd: bool = True):
         """Returns the configured gains where given, else `defaults`."""
