@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import functools
+import math
+
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import MultibodyForces
@@ -36,6 +39,19 @@ def check_positive(name: str, value, size: int) -> np.ndarray:
     return vector
 
 
+def all_finite(*vectors: np.ndarray) -> bool:
+    """True if every entry of the 1-D `vectors` is finite.
+
+    One dot product per vector (a NaN or an infinity makes it non-finite);
+    only if that overflows is the exact, slower test made. This is the
+    check the controllers make on every evaluation.
+    """
+    for vector in vectors:
+        if not math.isfinite(vector.dot(vector)) and not np.isfinite(vector).all():
+            return False
+    return True
+
+
 def raise_for_non_finite_inputs(system: LeafSystem, context: Context):
     """Raises ValueError naming `system` and its first vector input port that is not finite."""
     for i in range(system.num_input_ports()):
@@ -59,10 +75,16 @@ def check_finite(system: LeafSystem, context: Context, what: str, compute):
     """
     try:
         value = compute()
-        if np.isfinite(value).all():
+        if all_finite(value):
             return value
     except np.linalg.LinAlgError:
         pass
+    raise_non_finite(system, context, what)
+
+
+def raise_non_finite(system: LeafSystem, context: Context, what: str):
+    """Raises ValueError naming the non-finite input port of `system`, or if
+    every input is finite, saying that `what` (its result) is not."""
     raise_for_non_finite_inputs(system, context)
     raise ValueError(f"{system.get_name()}: {what} is not finite although every input is")
 
@@ -94,6 +116,13 @@ class ModelBasedController(LeafSystem):
             )
         self._model = model
         self._model_context = model.CreateDefaultContext()
+        # [q; v] is the whole state of a continuous model: set it directly.
+        self._model_is_discrete = model.time_step() > 0
+        self._set_model_state = (
+            functools.partial(model.SetPositionsAndVelocities, self._model_context)
+            if self._model_is_discrete
+            else self._model_context.SetContinuousState
+        )
         self._forces = MultibodyForces(model)
         # u = B^T tau; None where B is the identity (actuators in joint order).
         self._actuation_from_generalized = None if np.array_equal(B, np.eye(B.shape[0])) else B.T
@@ -118,17 +147,24 @@ class ModelBasedController(LeafSystem):
     def get_output_port_actuation(self):
         return self._actuation
 
-    def _eval_state(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
-        """Returns (q, v) from ``estimated_state`` and loads them into the model context."""
+    def _eval_state(self, context: Context) -> np.ndarray:
+        """Returns x = [q; v] from ``estimated_state``, loaded into the model context.
+
+        A non-finite state is loaded too (it makes the actuation non-finite,
+        which `_CalcActuation` reports), except into a discrete model, whose
+        SetPositionsAndVelocities would abort the process on it.
+        """
         x = self._estimated_state.Eval(context)
-        if not np.isfinite(x).all():  # the plant would abort on it
+        if self._model_is_discrete and not all_finite(x):
             raise_for_non_finite_inputs(self, context)
-        self._model.SetPositionsAndVelocities(self._model_context, x)
-        return x[: self._n], x[self._n :]
+        self._set_model_state(x)
+        return x
 
     def _gravity(self) -> np.ndarray:
         """Returns g^(q) = -tau_g(q) at the model context."""
-        return -self._model.CalcGravityGeneralizedForces(self._model_context)
+        tau_g = self._model.CalcGravityGeneralizedForces(self._model_context)
+        np.negative(tau_g, out=tau_g)
+        return tau_g
 
     def _inverse_dynamics(self, vdot: np.ndarray) -> np.ndarray:
         """Returns B^(q) vdot + n^(q, v) at the model context (eqs. 7.13, 7.14).
@@ -141,7 +177,12 @@ class ModelBasedController(LeafSystem):
         return self._model.CalcInverseDynamics(self._model_context, vdot, self._forces)
 
     def _CalcActuation(self, context: Context, output: BasicVector):
-        tau = check_finite(self, context, "the actuation", lambda: self._calc_actuation(context))
+        try:
+            tau = self._calc_actuation(context)
+        except np.linalg.LinAlgError:
+            tau = None
+        if tau is None or not all_finite(tau):
+            raise_non_finite(self, context, "the actuation")
         B_T = self._actuation_from_generalized
         output.set_value(tau if B_T is None else B_T @ tau)
 

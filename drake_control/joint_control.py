@@ -8,28 +8,46 @@ from pydrake.systems.framework import Context, InputPort
 
 from drake_control.controller_base import (
     ModelBasedController,
+    all_finite,
     as_gain,
     raise_for_non_finite_inputs,
 )
 
 
 class _JointController(ModelBasedController):
-    """Adds ``desired_state`` ([q_r; v_r], 2n) and validated gains `kp`, `kd`."""
+    """Adds ``desired_state`` ([q_r; v_r], 2n) and validated gains `kp`, `kd`.
+
+    The gains are fixed at construction (`kp` and `kd` are read-only); they
+    act as one matrix ``[Kp Kd]`` on the state error ``[q_r - q; v_r - v]``.
+    """
 
     def __init__(self, model: MultibodyPlant, kp, kd):
         super().__init__(model)
-        self.kp = as_gain("kp", kp, self._n)
-        self.kd = as_gain("kd", kd, self._n)
-        self._desired_state = self.DeclareVectorInputPort("desired_state", 2 * self._n)
+        n = self._n
+        self._gains = np.hstack([np.diag(as_gain("kp", kp, n)), np.diag(as_gain("kd", kd, n))])
+        self._gains.flags.writeable = False
+        self._desired_state = self.DeclareVectorInputPort("desired_state", 2 * n)
+
+    @property
+    def kp(self) -> np.ndarray:
+        return self._gains[:, : self._n].diagonal()
+
+    @property
+    def kd(self) -> np.ndarray:
+        return self._gains[:, self._n :].diagonal()
 
     def get_input_port_desired_state(self) -> InputPort:
         return self._desired_state
 
-    def _eval_desired(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
+    def _state_error(self, context: Context, x: np.ndarray, use_reference_velocity: bool):
+        """Returns [q_r - q; v_r - v], or [q_r - q; -v] (v_r checked, unused)."""
         x_r = self._desired_state.Eval(context)
-        if not np.isfinite(x_r).all():  # 7.2 and 7.7 do not use v_r: check it here
-            raise_for_non_finite_inputs(self, context)
-        return x_r[: self._n], x_r[self._n :]
+        e = x_r - x
+        if not use_reference_velocity:
+            if not all_finite(x_r):
+                raise_for_non_finite_inputs(self, context)
+            e[self._n :] = -x[self._n :]
+        return e
 
 
 class JointPdController(_JointController):
@@ -60,10 +78,7 @@ class JointPdController(_JointController):
 
     def _calc_actuation(self, context: Context) -> np.ndarray:
         x = self._estimated_state.Eval(context)
-        q, v = x[: self._n], x[self._n :]
-        q_r, v_r = self._eval_desired(context)
-        velocity_error = (v_r - v) if self.use_reference_velocity else -v
-        return self.kp * (q_r - q) + self.kd * velocity_error
+        return self._gains @ self._state_error(context, x, self.use_reference_velocity)
 
 
 class JointPdGravityController(_JointController):
@@ -87,9 +102,8 @@ class JointPdGravityController(_JointController):
     """
 
     def _calc_actuation(self, context: Context) -> np.ndarray:
-        q, v = self._eval_state(context)
-        q_r, _ = self._eval_desired(context)
-        return self.kp * (q_r - q) - self.kd * v + self._gravity()
+        e = self._state_error(context, self._eval_state(context), False)
+        return self._gains @ e + self._gravity()
 
 
 class JointInverseDynamicsController(_JointController):
@@ -123,8 +137,5 @@ class JointInverseDynamicsController(_JointController):
         return self._desired_acceleration
 
     def _calc_actuation(self, context: Context) -> np.ndarray:
-        q, v = self._eval_state(context)
-        q_r, v_r = self._eval_desired(context)
-        a_r = self._desired_acceleration.Eval(context)
-        y = a_r + self.kp * (q_r - q) + self.kd * (v_r - v)
-        return self._inverse_dynamics(y)
+        e = self._state_error(context, self._eval_state(context), True)
+        return self._inverse_dynamics(self._desired_acceleration.Eval(context) + self._gains @ e)

@@ -102,7 +102,7 @@ class TransposedJacobianController(_TaskController):
         self.kd = as_gain("kd", kd, self._m)
 
     def _calc_actuation(self, context: Context) -> np.ndarray:
-        _, v = self._eval_state(context)
+        v = self._eval_state(context)[self._n :]
         x, J, _ = self.task.kinematics(self._model_context, with_bias=False)
         f = self.kp * self._pose_error(context, x) - self.kd * (J @ v)
         return J.T @ f
@@ -147,7 +147,7 @@ class InverseJacobianController(_TaskController):
         self._inverse = _DampedInverse(singular_value_threshold, max_damping)
 
     def _calc_actuation(self, context: Context) -> np.ndarray:
-        _, v = self._eval_state(context)
+        v = self._eval_state(context)[self._n :]
         x, J, _ = self.task.kinematics(self._model_context, with_bias=False)
         q_error = self._inverse.solve(J, self._pose_error(context, x))
         return self.kp * q_error - self.kd * v
@@ -182,7 +182,7 @@ class TaskPdGravityController(_TaskController):
         self.kd = as_gain("kd", kd, self._m)
 
     def _calc_actuation(self, context: Context) -> np.ndarray:
-        _, v = self._eval_state(context)
+        v = self._eval_state(context)[self._n :]
         x, J, _ = self.task.kinematics(self._model_context, with_bias=False)
         f = self.kp * self._pose_error(context, x) - self.kd * (J @ v)
         return J.T @ f + self._gravity()
@@ -258,7 +258,7 @@ class TaskInverseDynamicsController(_TaskController):
         return self._measured_force
 
     def _calc_actuation(self, context: Context) -> np.ndarray:
-        _, v = self._eval_state(context)
+        v = self._eval_state(context)[self._n :]
         x, J, Jdot_v = self.task.kinematics(self._model_context)
         velocity_error = self._desired_velocity.Eval(context) - J @ v
         x_ddot = (
