@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numpy as np
@@ -89,6 +88,30 @@ def raise_non_finite(system: LeafSystem, context: Context, what: str):
     raise ValueError(f"{system.get_name()}: {what} is not finite although every input is")
 
 
+def eval_state_into(
+    system: LeafSystem,
+    context: Context,
+    port: InputPort,
+    model: MultibodyPlant,
+    model_context: Context,
+) -> np.ndarray:
+    """Returns x = [q; v] of `system`'s input `port`, set into `model_context`.
+
+    A non-finite x is set too (it makes the result non-finite, which the
+    result's check reports), except into a discrete model, whose
+    SetPositionsAndVelocities would abort the process on it: then it raises
+    the ValueError naming the port.
+    """
+    x = port.Eval(context)
+    if model.time_step() == 0.0:  # [q; v] is the whole state of a continuous model
+        model_context.SetContinuousState(x)
+    else:
+        if not all_finite(x):
+            raise_for_non_finite_inputs(system, context)
+        model.SetPositionsAndVelocities(model_context, x)
+    return x
+
+
 class ModelBasedController(LeafSystem):
     """Base of the library's controllers: a model, its state input, the actuation output.
 
@@ -116,13 +139,6 @@ class ModelBasedController(LeafSystem):
             )
         self._model = model
         self._model_context = model.CreateDefaultContext()
-        # [q; v] is the whole state of a continuous model: set it directly.
-        self._model_is_discrete = model.time_step() > 0
-        self._set_model_state = (
-            functools.partial(model.SetPositionsAndVelocities, self._model_context)
-            if self._model_is_discrete
-            else self._model_context.SetContinuousState
-        )
         self._forces = MultibodyForces(model)
         # u = B^T tau; None where B is the identity (actuators in joint order).
         self._actuation_from_generalized = None if np.array_equal(B, np.eye(B.shape[0])) else B.T
@@ -148,17 +164,10 @@ class ModelBasedController(LeafSystem):
         return self._actuation
 
     def _eval_state(self, context: Context) -> np.ndarray:
-        """Returns x = [q; v] from ``estimated_state``, loaded into the model context.
-
-        A non-finite state is loaded too (it makes the actuation non-finite,
-        which `_CalcActuation` reports), except into a discrete model, whose
-        SetPositionsAndVelocities would abort the process on it.
-        """
-        x = self._estimated_state.Eval(context)
-        if self._model_is_discrete and not all_finite(x):
-            raise_for_non_finite_inputs(self, context)
-        self._set_model_state(x)
-        return x
+        """Returns x = [q; v] from ``estimated_state``, loaded into the model context."""
+        return eval_state_into(
+            self, context, self._estimated_state, self._model, self._model_context
+        )
 
     def _gravity(self) -> np.ndarray:
         """Returns g^(q) = -tau_g(q) at the model context."""

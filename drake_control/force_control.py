@@ -18,18 +18,16 @@ from drake_control.controller_base import (
     as_gain,
     check_finite,
     check_positive,
-    raise_for_non_finite_inputs,
+    eval_state_into,
 )
 from drake_control.kinematics import TaskSpace
 from drake_control.models import SENSOR_JOINT
 from drake_control.references import ReferenceOutputs
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b for 3-vectors (np.cross costs ~20 us a call)."""
-    return np.array(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
+def _skew(p: np.ndarray) -> np.ndarray:
+    """Returns the matrix [p]x with [p]x b = p x b."""
+    return np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
 
 
 class WristForceSensor(LeafSystem):
@@ -102,13 +100,28 @@ class WristForceSensor(LeafSystem):
         sensor_joint = model.GetJointByName(SENSOR_JOINT)
         self._sensor_frame = sensor_joint.frame_on_child()
         tool = sensor_joint.child_body()
-        self._tool_frame = tool.body_frame()
-        self._tip_frame = model.GetFrameByName(task.frame_name)
         tool_inertia = tool.default_spatial_inertia()
         self._tool_mass = tool_inertia.get_mass()
-        self._p_ToolCm = tool_inertia.get_com()
-        self._gravity_W = model.gravity_field().gravity_vector()
+        self._weight_W = self._tool_mass * model.gravity_field().gravity_vector()
+        # The tool is rigid: its tip, its centre of mass and the sensor frame Jc
+        # keep fixed offsets in Jc, so the wrench at the tip is a constant
+        # linear map of the reading and of the weight, both in Jc.
         self._model_context = model.CreateDefaultContext()
+        X_JcTip = model.GetFrameByName(task.frame_name).CalcPose(
+            self._model_context, self._sensor_frame
+        )
+        p_JcCm = (
+            tool.body_frame()
+            .CalcPose(self._model_context, self._sensor_frame)
+            .multiply(tool_inertia.get_com())
+        )
+        p_TipJc, p_TipCm = -X_JcTip.translation(), p_JcCm - X_JcTip.translation()
+        # [torque; force] at the tip = _reaction_to_tip [torque; force] at Jc
+        # + _weight_to_tip weight (all in Jc): torque + p x force, force.
+        self._reaction_to_tip = np.block(
+            [[np.eye(3), _skew(p_TipJc)], [np.zeros((3, 3)), np.eye(3)]]
+        )
+        self._weight_to_tip = np.vstack([_skew(p_TipCm), np.eye(3)])
         self._n = model.num_velocities()
         m = task.num_axes
 
@@ -184,25 +197,15 @@ class WristForceSensor(LeafSystem):
         Before the plant's first step its sampled reaction forces are all zero
         (a stepped weld always carries at least the tool's weight): then zero.
         """
-        F_CJc_Jc = self._reaction_forces.Eval(context)[self._joint_index]
-        if not F_CJc_Jc.get_coeffs().any():
+        F_Jc = self._reaction_forces.Eval(context)[self._joint_index].get_coeffs()
+        if F_Jc.dot(F_Jc) == 0.0:
             return np.zeros(3), np.zeros(3)
-        x = self._estimated_state.Eval(context)
-        if not np.isfinite(x).all():  # the plant would abort on it
-            raise_for_non_finite_inputs(self, context)
-        model_context = self._model_context
-        self.task.model.SetPositionsAndVelocities(model_context, x)
-        X_WJc = self._sensor_frame.CalcPoseInWorld(model_context)
-        X_WTool = self._tool_frame.CalcPoseInWorld(model_context)
-        p_WTip = self._tip_frame.CalcPoseInWorld(model_context).translation()
-        R_WJc = X_WJc.rotation().matrix()
-        force_W = R_WJc @ F_CJc_Jc.translational()
-        torque_W = R_WJc @ F_CJc_Jc.rotational()
-        weight_W = self._tool_mass * self._gravity_W
-        p_TipJc_W = X_WJc.translation() - p_WTip
-        p_TipCm_W = X_WTool.rotation().matrix() @ self._p_ToolCm + X_WTool.translation() - p_WTip
-        torque_W = torque_W + _cross(p_TipJc_W, force_W) + _cross(p_TipCm_W, weight_W)
-        return torque_W, force_W + weight_W
+        model, model_context = self.task.model, self._model_context
+        eval_state_into(self, context, self._estimated_state, model, model_context)
+        R_WJc = self._sensor_frame.CalcRotationMatrixInWorld(model_context).matrix()
+        wrench_Jc = self._reaction_to_tip @ F_Jc + self._weight_to_tip @ (self._weight_W @ R_WJc)
+        torque_W, force_W = wrench_Jc.reshape(2, 3) @ R_WJc.T
+        return torque_W, force_W
 
     def _raw_reading(self, context: Context) -> np.ndarray:
         def reading():

@@ -50,15 +50,16 @@ def angles_from_rotation(R: RotationMatrix | np.ndarray, tolerance: float = 1e-6
     AngleSingularityError where |cos(theta)| < `tolerance`.
     """
     M = R.matrix() if isinstance(R, RotationMatrix) else np.asarray(R)
-    cos_theta = math.hypot(M[0, 0], M[1, 0])
-    theta = math.atan2(-M[2, 0], cos_theta)
+    (r00, _, _), (r10, _, _), (r20, r21, r22) = M.tolist()  # Python floats: fast
+    cos_theta = math.hypot(r00, r10)
+    theta = math.atan2(-r20, cos_theta)
     if cos_theta < tolerance:
         raise AngleSingularityError(
             f"the pose angles are singular at theta = {theta:+.6f} rad "
             f"(cos(theta) = {cos_theta:.2e} ~ 0): phi and psi are not defined there; "
             f"choose an orientation away from theta = +-pi/2"
         )
-    phi, psi = math.atan2(M[1, 0], M[0, 0]), math.atan2(M[2, 1], M[2, 2])
+    phi, psi = math.atan2(r10, r00), math.atan2(r21, r22)
     return np.array(
         [math.pi if phi == -math.pi else phi, theta, math.pi if psi == -math.pi else psi]
     )
@@ -72,30 +73,44 @@ def rotation_from_angles(angles: Sequence[float]) -> RotationMatrix:
 
 def angle_rate_matrix(angles: Sequence[float]) -> np.ndarray:
     """Returns E with w_W = E [phi', theta', psi'] (angular velocity in world)."""
-    phi, theta, _ = angles
+    phi, theta = float(angles[0]), float(angles[1])
     cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
     return np.array([[0.0, -sf, cf * ct], [0.0, cf, sf * ct], [1.0, 0.0, -st]])
 
 
-def _angle_rate_matrix_inverse(angles: Sequence[float]) -> np.ndarray:
-    """Returns E^-1, the map from w_W to [phi', theta', psi']."""
-    phi, theta, _ = angles
+def _pose_rate_map(phi: float, theta: float) -> np.ndarray:
+    """Returns T (6 x 6) with x' = T [w_W; v_W] for x = [p; phi theta psi].
+
+    Its position rows pick v_W; its angle rows are E^-1 (the inverse of
+    `angle_rate_matrix`) acting on w_W.
+    """
     cf, sf, ct, tt = math.cos(phi), math.sin(phi), math.cos(theta), math.tan(theta)
-    return np.array([[tt * cf, tt * sf, 1.0], [-sf, cf, 0.0], [cf / ct, sf / ct, 0.0]])
-
-
-def _angle_rate_matrix_dot(angles: Sequence[float], rates: Sequence[float]) -> np.ndarray:
-    """Returns dE/dt for angle rates `rates` = [phi', theta', psi']."""
-    phi, theta, _ = angles
-    dphi, dtheta, _ = rates
-    cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
-    # dE/dphi phi' + dE/dtheta theta'
     return np.array(
         [
-            [0.0, -cf * dphi, -sf * ct * dphi - cf * st * dtheta],
-            [0.0, -sf * dphi, cf * ct * dphi - sf * st * dtheta],
-            [0.0, 0.0, -ct * dtheta],
+            [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+            [tt * cf, tt * sf, 1.0, 0.0, 0.0, 0.0],
+            [-sf, cf, 0.0, 0.0, 0.0, 0.0],
+            [cf / ct, sf / ct, 0.0, 0.0, 0.0, 0.0],
         ]
+    )
+
+
+def _angle_bias_correction(phi: float, theta: float, rates: Sequence[float]) -> np.ndarray:
+    """Returns [0 0 0; E^-1 Edot r] for the angle rates r = [phi' theta' psi'].
+
+    The angles' acceleration is E^-1 (w' - Edot r): this is the second term.
+    """
+    dphi, dtheta, dpsi = rates
+    cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+    # d = Edot r, with Edot = dE/dphi phi' + dE/dtheta theta'.
+    d0 = -cf * dphi * dtheta - (sf * ct * dphi + cf * st * dtheta) * dpsi
+    d1 = -sf * dphi * dtheta + (cf * ct * dphi - sf * st * dtheta) * dpsi
+    d2 = -ct * dtheta * dpsi
+    tt = st / ct
+    return np.array(
+        [0.0, 0.0, 0.0, tt * (cf * d0 + sf * d1) + d2, cf * d1 - sf * d0, (cf * d0 + sf * d1) / ct]
     )
 
 
@@ -128,16 +143,19 @@ def damped_inverse(J: np.ndarray, threshold: float, max_damping: float) -> np.nd
 def damped_solve(J: np.ndarray, b: np.ndarray, threshold: float, max_damping: float) -> np.ndarray:
     """Returns damped_inverse(J, threshold, max_damping) @ b, cheaply.
 
-    Away from singularities a square J takes one LU solve (a Cholesky
-    factorization of J J^T - threshold^2 I proves s_min > threshold without
-    an SVD); only below the threshold (or for a non-square J) is the damped
-    normal equation solved.
+    Away from singularities a square J takes one inversion: the smallest
+    singular value s_min = 1 / |J^-1|_2 >= 1 / |J^-1|_F, so a Frobenius norm
+    of J^-1 below 1 / threshold proves s_min > threshold without an SVD.
+    Only otherwise (or for a non-square J) is s_min computed and, below the
+    threshold, the damped normal equation solved.
     """
     rows, columns = J.shape
     if rows == columns:
         try:
-            np.linalg.cholesky(J @ J.T - threshold**2 * np.eye(rows))
-            return np.linalg.solve(J, b)
+            J_inv = np.linalg.inv(J)
+            entries = J_inv.ravel()
+            if entries.dot(entries) * threshold**2 < 1.0:
+                return J_inv @ b
         except np.linalg.LinAlgError:
             pass
     s_min = np.linalg.svd(J, compute_uv=False)[-1]
@@ -154,6 +172,7 @@ def damped_solve(J: np.ndarray, b: np.ndarray, threshold: float, max_damping: fl
 
 
 _ORIGIN = np.zeros(3)
+_KV = JacobianWrtVariable.kV
 
 
 class TaskKinematics(NamedTuple):
@@ -204,9 +223,12 @@ class TaskSpace:
         self.num_axes = len(self.axes)
         self.singularity_tolerance = float(singularity_tolerance)
         self._frame = model.GetFrameByName(frame)
+        self._world = model.world_frame()
         self._rows = np.array([AXES.index(a) for a in self.axes])
-        self._is_angle = self._rows >= 3
-        self._uses_angles = bool(self._is_angle.any())
+        self._angle_rows = np.flatnonzero(self._rows >= 3)
+        self._uses_angles = self._angle_rows.size > 0
+        # Whether x is a selection of [x y z] (or of all six) rather than all of it.
+        self._selects = not np.array_equal(self._rows, np.arange(6 if self._uses_angles else 3))
         self._context = model.CreateDefaultContext()
 
     # -- Kinematics at a context of `model` ---------------------------------
@@ -222,39 +244,39 @@ class TaskSpace:
             [X_WE.translation(), angles_from_rotation(X_WE.rotation(), self.singularity_tolerance)]
         )
 
-    def kinematics(self, context: Context, with_bias: bool = True) -> TaskKinematics:
+    def kinematics(
+        self, context: Context, with_bias: bool = True, v: np.ndarray | None = None
+    ) -> TaskKinematics:
         """Returns x, J and (if `with_bias`) Jdot q', computed together at `context`.
 
         The frame's pose, its spatial Jacobian and the angle-rate map are
-        computed once and shared; the controllers call this once per step.
+        computed once and shared; the controllers call this once per step,
+        passing the velocities `v` of `context` that they already hold.
         """
-        model, world = self.model, self.model.world_frame()
-        X_WE = self._frame.CalcPoseInWorld(context)
-        J_WE = model.CalcJacobianSpatialVelocity(
-            context, JacobianWrtVariable.kV, self._frame, _ORIGIN, world, world
-        )
-        x6 = np.empty(6)
-        x6[:3] = X_WE.translation()
-        J6 = np.empty((6, J_WE.shape[1]))
-        J6[:3] = J_WE[3:]
+        model, world, frame = self.model, self._world, self._frame
+        X_WE = frame.CalcPoseInWorld(context)
+        J_WE = model.CalcJacobianSpatialVelocity(context, _KV, frame, _ORIGIN, world, world)
         if self._uses_angles:
             angles = angles_from_rotation(X_WE.rotation(), self.singularity_tolerance)
-            E_inv = _angle_rate_matrix_inverse(angles)
-            x6[3:] = angles
-            J6[3:] = E_inv @ J_WE[:3]
+            phi, theta, _ = angles.tolist()
+            T = _pose_rate_map(phi, theta)
+            x = np.concatenate((X_WE.translation(), angles))
+            J = T @ J_WE
+        else:
+            x, J = X_WE.translation(), J_WE[3:]
         bias = None
         if with_bias:
-            A_bias = model.CalcBiasSpatialAcceleration(
-                context, JacobianWrtVariable.kV, self._frame, _ORIGIN, world, world
-            )
-            b6 = np.empty(6)
-            b6[:3] = A_bias.translational()
+            A = model.CalcBiasSpatialAcceleration(context, _KV, frame, _ORIGIN, world, world)
             if self._uses_angles:
-                rates = J6[3:] @ model.GetVelocities(context)
-                Edot = _angle_rate_matrix_dot(angles, rates)
-                b6[3:] = E_inv @ (A_bias.rotational() - Edot @ rates)
-            bias = b6[self._rows]
-        return TaskKinematics(x6[self._rows], J6[self._rows], bias)
+                rates = J[3:] @ (model.GetVelocities(context) if v is None else v)
+                bias = T @ A.get_coeffs() - _angle_bias_correction(phi, theta, rates.tolist())
+            else:
+                bias = A.translational()
+            if self._selects:
+                bias = bias[self._rows]
+        if self._selects:
+            x, J = x[self._rows], J[self._rows]
+        return TaskKinematics(x, J, bias)
 
     def pose(self, context: Context) -> np.ndarray:
         """Returns x = k(q), the selected components of the pose (m,)."""
@@ -283,13 +305,22 @@ class TaskSpace:
         Position components are the world force [N]; angle components are
         E^T times the world torque, so that J^T f is the joint torque.
         """
-        f6 = np.empty(6)
-        f6[:3] = force_W
-        if self._uses_angles:
-            f6[3:] = angle_rate_matrix(self._angles(context)).T @ torque_W
-        else:
-            f6[3:] = 0.0
-        return f6[self._rows]
+        if not self._uses_angles:
+            f = np.array(force_W, dtype=float)
+            return f[self._rows] if self._selects else f
+        phi, theta, _ = self._angles(context).tolist()
+        tx, ty, tz = np.asarray(torque_W, dtype=float).tolist()
+        cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+        # E^T torque, E of angle_rate_matrix written out.
+        f = np.array(
+            [
+                *np.asarray(force_W, dtype=float).tolist(),
+                tz,
+                cf * ty - sf * tx,
+                ct * (cf * tx + sf * ty) - st * tz,
+            ]
+        )
+        return f[self._rows] if self._selects else f
 
     # -- Operations on pose vectors -----------------------------------------
 
@@ -298,9 +329,10 @@ class TaskSpace:
 
         Works on single poses (m,) and on stacks of them (..., m).
         """
-        e = np.asarray(x_r, dtype=float) - np.asarray(x, dtype=float)
+        e = np.subtract(x_r, x, dtype=float)
         if self._uses_angles:
-            e[..., self._is_angle] = wrap_angle(e[..., self._is_angle])
+            rows = self._angle_rows
+            e[..., rows] = wrap_angle(e[..., rows])
         return e
 
     def solve_ik(

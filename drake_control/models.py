@@ -57,13 +57,17 @@ def check_robot(robot: str) -> str:
     return robot
 
 
-def _scaled_sdf(robot: str, mass_scale: float) -> str:
-    """Returns the robot's SDF with every link's mass and inertia times `mass_scale`."""
+def _edited_sdf(robot: str, mass_scale: float, tip_resolution_hint: float | None) -> str:
+    """Returns the robot's SDF with every link's mass and inertia times
+    `mass_scale` and, if given, the tool tip's hydroelastic resolution hint."""
     ET.register_namespace("drake", _DRAKE_NS)
     tree = ET.parse(models_dir() / f"{robot}.sdf")
     for inertial in tree.iter("inertial"):
         for element in [inertial.find("mass"), *inertial.find("inertia")]:
             element.text = repr(float(element.text) * mass_scale)
+    if tip_resolution_hint is not None:
+        for hint in tree.iter(f"{{{_DRAKE_NS}}}mesh_resolution_hint"):
+            hint.text = repr(tip_resolution_hint)
     return ET.tostring(tree.getroot(), encoding="unicode")
 
 
@@ -73,6 +77,7 @@ def add_robot(
     X_WB: RigidTransform | None = None,
     *,
     mass_scale: float = 1.0,
+    tip_resolution_hint: float | None = None,
 ) -> ModelInstanceIndex:
     """Adds `robot` ("arm6" or "planar2") to `plant`, base welded to world.
 
@@ -81,6 +86,10 @@ def add_robot(
         robot: one of `ROBOTS`.
         X_WB: pose of the robot's base in world (identity by default).
         mass_scale: factor on every link's mass and inertia (a model error).
+        tip_resolution_hint: edge length [m] of the rigid tip's hydroelastic
+            mesh; None keeps the model's 0.02 m (the contact force of the
+            force scenarios is within 0.1 % of that at 0.005 m, see
+            tests/test_force_control.py).
 
     Returns:
         The model instance, named after the robot.
@@ -89,11 +98,18 @@ def add_robot(
     mass_scale = float(mass_scale)
     if not (np.isfinite(mass_scale) and mass_scale > 0):
         raise ValueError(f"mass_scale must be finite and > 0, got {mass_scale}")
+    if tip_resolution_hint is not None:
+        tip_resolution_hint = float(tip_resolution_hint)
+        if not (np.isfinite(tip_resolution_hint) and tip_resolution_hint > 0):
+            raise ValueError(
+                f"tip_resolution_hint must be finite and > 0 m, got {tip_resolution_hint}"
+            )
     parser = make_parser(plant)
-    if mass_scale == 1.0:
+    if mass_scale == 1.0 and tip_resolution_hint is None:
         (instance,) = parser.AddModels(url=f"package://drake_control/{robot}.sdf")
     else:
-        (instance,) = parser.AddModelsFromString(_scaled_sdf(robot, mass_scale), "sdf")
+        sdf = _edited_sdf(robot, mass_scale, tip_resolution_hint)
+        (instance,) = parser.AddModelsFromString(sdf, "sdf")
     plant.WeldFrames(
         plant.world_frame(),
         plant.GetFrameByName("base_link", instance),

@@ -119,6 +119,10 @@ class ScenarioConfig:
     model_mass_scale: float = 1.0
     """Factor on every link's mass and inertia in the controller's model (1: exact)."""
 
+    tip_resolution_hint: float = 0.0
+    """Edge length [m] of the rigid tool tip's hydroelastic mesh; 0: the
+    model's own 0.02 m (resolution studies; finer is slower)."""
+
     initial_offset: list[float] = dataclasses.field(default_factory=list)
     """Joint offset [rad] added to the start configuration (n numbers or empty)."""
 
@@ -204,6 +208,7 @@ def validate(config: ScenarioConfig) -> ScenarioConfig:
         _check_finite_number(name, getattr(config, name), minimum=0.0)
     _check_finite_number("admittance_mass", config.admittance_mass, minimum=0.0, strict=True)
     _check_finite_number("model_mass_scale", config.model_mass_scale, minimum=0.0, strict=True)
+    _check_finite_number("tip_resolution_hint", config.tip_resolution_hint, minimum=0.0)
     _check_finite_number("force_reference", config.force_reference)
     if not isinstance(config.wall, WallConfig):
         raise ValueError(f"ScenarioConfig.wall must be a WallConfig, got {config.wall!r}")
@@ -570,7 +575,7 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
 
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(plant_config(config.time_step), builder)
-    robot = add_robot(plant, config.robot)
+    robot = add_robot(plant, config.robot, tip_resolution_hint=config.tip_resolution_hint or None)
     add_payload(plant, robot, config.payload_mass)
     add_wall(plant, config.wall)
     plant.Finalize()

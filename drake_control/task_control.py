@@ -19,7 +19,6 @@ from drake_control.controller_base import (
     ModelBasedController,
     as_gain,
     check_positive,
-    raise_for_non_finite_inputs,
 )
 from drake_control.kinematics import AngleSingularityError, TaskSpace, damped_solve
 
@@ -44,9 +43,7 @@ class _TaskController(ModelBasedController):
 
         Raises AngleSingularityError if x_r has cos(theta) ~ 0.
         """
-        x_r = self._desired_pose.Eval(context)
-        if not np.isfinite(x_r).all():
-            raise_for_non_finite_inputs(self, context)
+        x_r = self._desired_pose.Eval(context)  # a non-finite x_r makes u non-finite
         if (
             self._theta is not None
             and abs(math.cos(x_r[self._theta])) < self.task.singularity_tolerance
@@ -259,7 +256,7 @@ class TaskInverseDynamicsController(_TaskController):
 
     def _calc_actuation(self, context: Context) -> np.ndarray:
         v = self._eval_state(context)[self._n :]
-        x, J, Jdot_v = self.task.kinematics(self._model_context)
+        x, J, Jdot_v = self.task.kinematics(self._model_context, v=v)
         velocity_error = self._desired_velocity.Eval(context) - J @ v
         x_ddot = (
             self._desired_acceleration.Eval(context)

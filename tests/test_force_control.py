@@ -256,3 +256,14 @@ def test_tare_removes_an_unmodelled_payload_from_the_reading():
     assert plain.force_measured[free, z].mean() == pytest.approx(0.5 * 9.81, rel=0.01)
     assert abs(tared.force_measured[free, z].mean()) < 0.05
     assert abs(_steady(tared) - 10.0) < 0.2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("controller", ["force-direct", "force-parallel"])
+def test_steady_contact_force_is_resolved_by_the_tip_mesh(robot, controller, scenario_run):
+    """The tip's hydroelastic mesh (0.02 m, chosen for speed) changes the steady
+    contact force by less than 1 % against a mesh four times finer (0.005 m)."""
+    coarse = scenario_run(controller, robot)
+    fine = scenario_run(controller, robot, tip_resolution_hint=0.005)
+    f_coarse, f_fine = _steady(coarse), _steady(fine)
+    assert abs(f_coarse - f_fine) < 0.01 * f_fine, f"{f_coarse:.4f} N vs {f_fine:.4f} N"

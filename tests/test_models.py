@@ -225,6 +225,26 @@ def test_tool_collision_is_a_rigid_hydroelastic_sphere_at_tool_tip(robot):
     assert all_collision == [geometry]
 
 
+def _tip_resolution_hint(robot, **kwargs) -> float:
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(time_step=1e-3), builder)
+    add_robot(plant, robot, **kwargs)
+    plant.Finalize()
+    (geometry,) = plant.GetCollisionGeometriesForBody(plant.GetBodyByName("tool"))
+    props = scene_graph.model_inspector().GetProximityProperties(geometry)
+    return props.GetProperty("hydroelastic", "resolution_hint")
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_tip_resolution_hint_is_the_models_or_the_one_asked_for(robot):
+    assert _tip_resolution_hint(robot) == 0.02
+    assert _tip_resolution_hint(robot, tip_resolution_hint=0.005) == 0.005
+    assert _tip_resolution_hint(robot, tip_resolution_hint=0.005, mass_scale=2.0) == 0.005
+    for bad in (0.0, -0.01, float("nan")):
+        with pytest.raises(ValueError, match="tip_resolution_hint must be finite and > 0"):
+            _tip_resolution_hint(robot, tip_resolution_hint=bad)
+
+
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_tool_against_wall_gives_rigid_compliant_hydroelastic_surface(robot):
     # Put the wall's face 5 mm inside the tip sphere at the default configuration.
