@@ -64,6 +64,7 @@ import sys
 import time
 import tracemalloc
 import types
+import weakref
 from pathlib import Path
 from unittest import mock
 
@@ -183,9 +184,14 @@ def alternate(candidates: dict, repeats: int, warm_up: bool = True) -> tuple[dic
     return wall, cpu
 
 
-def add_scene(builder: DiagramBuilder, wall: WallConfig | None = None, payload_mass: float = 0.0):
+def add_scene(
+    builder: DiagramBuilder,
+    wall: WallConfig | None = None,
+    payload_mass: float = 0.0,
+    time_step: float = TIME_STEP,
+):
     """The scenarios' scene: the discrete plant (SAP, hydroelastic) with arm6 and the wall."""
-    plant, _ = AddMultibodyPlant(plant_config(TIME_STEP), builder)
+    plant, _ = AddMultibodyPlant(plant_config(time_step), builder)
     instance = add_robot(plant, ROBOT)
     if payload_mass:
         from drake_control.models import add_payload
@@ -837,7 +843,7 @@ def _replay_loop(scenario, actuation: np.ndarray, shift: int):
     over each step (step j applies logged sample j + shift); with a state logger."""
     config = scenario.config
     builder = DiagramBuilder()
-    plant, instance = add_scene(builder, config.wall, getattr(config, "payload_mass", 0.0))
+    plant, instance = add_scene(builder, config.wall, config.payload_mass, config.time_step)
     samples = actuation[shift:]
     samples = np.vstack([samples, samples[-1:]])
     breaks = (np.arange(samples.shape[0] + 1) - 0.5) * config.time_step
@@ -879,8 +885,8 @@ def _controller_inputs(scenario) -> dict[str, np.ndarray]:
     }
 
 
-def bench_scenario(name: str, settings: Settings) -> dict:
-    overrides = {"robot": ROBOT}
+def bench_scenario(name: str, settings: Settings, **config_overrides) -> dict:
+    overrides = {"robot": ROBOT, **config_overrides}
     if settings.scenario_duration is not None:
         overrides["duration"] = settings.scenario_duration
     config = load_scenario(name, **overrides)
@@ -1113,6 +1119,31 @@ def _memory_loop(make, count: int, trace: bool = False) -> dict:
     return out
 
 
+class _OneInputPort(LeafSystem):
+    """The smallest Python system with a port: the upstream probe of bench_memory."""
+
+    def __init__(self):
+        super().__init__()
+        self.DeclareVectorInputPort("u", 1)
+
+
+def pydrake_frees_python_systems() -> dict:
+    """Whether pydrake lets gc free (a) a Python LeafSystem with one input port
+    and (b) a Diagram holding it: the cause of any growth per build."""
+    system = _OneInputPort()
+    alone = weakref.ref(system)
+    del system
+    builder = DiagramBuilder()
+    held = weakref.ref(builder.AddSystem(_OneInputPort()))
+    diagram = weakref.ref(builder.Build())
+    del builder
+    gc.collect()
+    return {
+        "system_with_a_port_freed": alone() is None,
+        "diagram_holding_it_freed": diagram() is None and held() is None,
+    }
+
+
 def bench_memory(settings: Settings) -> dict:
     count = settings.memory_builds
     config = load_scenario("force-parallel", robot=ROBOT, duration=0.01)
@@ -1139,6 +1170,7 @@ def bench_memory(settings: Settings) -> dict:
         "live_python_systems_added_per_build": (live_after - live_before) / (count + 1),
         "cpp_scene_builds": baseline,
         "simulate_one_built_scenario": reuse,
+        "pydrake": pydrake_frees_python_systems(),
     }
 
 
@@ -1155,6 +1187,12 @@ def print_memory(r: dict):
     print(
         f"  Python LeafSystem objects that stay alive after gc: "
         f"{r['live_python_systems_added_per_build']:.1f} per build"
+    )
+    probe = {k: "freed" if v else "never freed" for k, v in r["pydrake"].items()}
+    print(
+        f"  pydrake {importlib.metadata.version('drake')}: a Python LeafSystem with one input "
+        f"port is {probe['system_with_a_port_freed']} by gc, a Diagram holding one is "
+        f"{probe['diagram_holding_it_freed']} (so each build keeps its whole diagram)"
     )
     for key, label in (
         ("cpp_scene_builds", "C++-only scene builds (plant, scene graph, wall)"),
@@ -1319,6 +1357,15 @@ def main(argv: list[str] | None = None) -> int:
     if "force" in sections:
         results["force"] = {name: bench_scenario(name, settings) for name in FORCE_SCENARIOS}
         print_scenarios("Force control (contact)", results["force"], True)
+        if settings.mode == "full":
+            # For information (not a target): the same scenario at 500 Hz, the
+            # control rate of UR-class arms such as arm6.
+            results["force_500_hz"] = {
+                "force-parallel, time_step 2 ms": bench_scenario(
+                    "force-parallel", settings, time_step=2e-3
+                )
+            }
+            print_scenarios("Force control at 500 Hz (information)", results["force_500_hz"], True)
     if "growth" in sections:
         results["growth"] = bench_growth(settings)
         print_growth(results["growth"])

@@ -44,13 +44,15 @@ class _TaskController(ModelBasedController):
         Raises AngleSingularityError if x_r has cos(theta) ~ 0.
         """
         x_r = self._desired_pose.Eval(context)  # a non-finite x_r makes u non-finite
+        theta = None if self._theta is None else float(x_r[self._theta])
         if (
-            self._theta is not None
-            and abs(math.cos(x_r[self._theta])) < self.task.singularity_tolerance
+            theta is not None
+            and math.isfinite(theta)
+            and abs(math.cos(theta)) < self.task.singularity_tolerance
         ):
             raise AngleSingularityError(
                 f"{self.get_name()}: input port 'desired_pose' has theta = "
-                f"{x_r[self._theta]:+.6f} rad, where the pose angles are singular "
+                f"{theta:+.6f} rad, where the pose angles are singular "
                 f"(cos(theta) ~ 0); choose a reference orientation away from theta = +-pi/2"
             )
         return self.task.pose_error(x_r, x)
