@@ -997,37 +997,43 @@ def print_scenarios(title: str, results: dict, force: bool):
 # Section: growth in simulated time
 
 
+GROWTH_SETTLE = 2.0
+"""[s] of pressing before the growth timings start: the approach and the
+force transient are over by then, so every timed second does the same work."""
+
+
 def bench_growth(settings: Settings) -> dict:
     durations = settings.growth_durations
-    scenarios = {
-        T: build_scenario(
-            load_scenario("force-parallel", robot=ROBOT, reference="press", duration=T)
-        )
-        for T in durations
-    }
     longest = durations[-1]
+    scenario = build_scenario(
+        load_scenario(
+            "force-parallel", robot=ROBOT, reference="press", duration=GROWTH_SETTLE + longest
+        )
+    )
     chunk = longest / 16
     chunks: list[list[float]] = []
 
     def runner(T):
         def run():
-            if T != longest:
-                return fast_simulate(scenarios[T])
+            """Presses for T s after GROWTH_SETTLE s; returns (wall, cpu) of those T s."""
+            simulator = Simulator(scenario.diagram)
+            context = simulator.get_mutable_context()
+            plant_context = scenario.plant.GetMyMutableContextFromRoot(context)
+            scenario.plant.SetPositions(plant_context, scenario.robot_instance, scenario.q0)
+            simulator.Initialize()
+            simulator.AdvanceTo(GROWTH_SETTLE)
+            cpu, start = time.process_time(), time.perf_counter()
             marks = []
-            times = fast_simulate(
-                scenarios[T],
-                progress=lambda t, _d, rtf: marks.append(t / rtf),
-                progress_interval=chunk,
-            )
-            chunks.append(list(np.diff([0.0] + marks)))
-            return times
+            for k in range(1, 17 if T == longest else 2):
+                simulator.AdvanceTo(GROWTH_SETTLE + (k * chunk if T == longest else T))
+                marks.append(time.perf_counter() - start)
+            if T == longest:
+                chunks.append(list(np.diff([0.0] + marks)))
+            return marks[-1], time.process_time() - cpu
 
         return run
 
-    fast_simulate(scenarios[durations[0]])  # warm-up (the longest runs are warm anyway)
-    times, cpu = alternate(
-        {T: runner(T) for T in durations}, settings.growth_repeats, warm_up=False
-    )
+    times, cpu = alternate({T: runner(T) for T in durations}, settings.growth_repeats)
     w = [median(times[T]) for T in durations]
     c = [median(cpu[T]) for T in durations]
 
@@ -1040,7 +1046,10 @@ def bench_growth(settings: Settings) -> dict:
     slope_second = (w[2] - w[1]) / (durations[2] - durations[1])
     chunk_medians = np.median(np.array(chunks), axis=0)
     return {
-        "scenario": "force-parallel, reference 'press' (pressing on the wall)",
+        "scenario": (
+            f"force-parallel, reference 'press', timed after {GROWTH_SETTLE:g} s of pressing "
+            "(steady contact)"
+        ),
         "simulated_s": list(durations),
         "wall_s": {str(T): times[T] for T in durations},
         "wall_median_s": w,
