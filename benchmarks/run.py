@@ -146,7 +146,7 @@ class Settings:
     """Evaluations per timing batch of the per-evaluation benchmark."""
 
 
-FULL = Settings("full", 9, 5, 4.0, None, (1.0, 4.0, 16.0), 3, 50, 2000)
+FULL = Settings("full", 21, 5, 4.0, None, (1.0, 4.0, 16.0), 5, 50, 2000)
 SMOKE = Settings("smoke", 2, 1, 0.5, 0.4, (0.2, 0.8, 3.2), 1, 10, 100)
 
 
