@@ -1045,6 +1045,12 @@ def bench_growth(settings: Settings) -> dict:
     slope_first = (w[1] - w[0]) / (durations[1] - durations[0])
     slope_second = (w[2] - w[1]) / (durations[2] - durations[1])
     chunk_medians = np.median(np.array(chunks), axis=0)
+    # The verdict: the trend of the cost per simulated second along the longest
+    # run (least-squares slope over its length, relative to its mean). Linear
+    # wall time means a constant cost per second; this needs no comparison of
+    # separate short runs, which the machine's speed swings dominate.
+    index = np.arange(chunk_medians.size)
+    trend = np.polyfit(index, chunk_medians, 1)[0] * index[-1] / chunk_medians.mean()
     return {
         "scenario": (
             f"force-parallel, reference 'press', timed after {GROWTH_SETTLE:g} s of pressing "
@@ -1056,7 +1062,8 @@ def bench_growth(settings: Settings) -> dict:
         "wall_per_simulated_s": [wi / T for wi, T in zip(w, durations, strict=True)],
         "slope_first_s_per_s": slope_first,
         "slope_second_s_per_s": slope_second,
-        "nonlinearity": slope_second / slope_first - 1.0,
+        "nonlinearity": float(trend),
+        "marginal_cost_change": slope_second / slope_first - 1.0,
         "cpu_median_s": c,
         "cpu_nonlinearity": nonlinearity(c),
         "nonlinearity_per_repeat": [
@@ -1077,7 +1084,7 @@ def print_growth(r: dict):
         f"  marginal cost {r['slope_first_s_per_s']:.3f} s/s ({r['simulated_s'][0]:g}-"
         f"{r['simulated_s'][1]:g} s) vs {r['slope_second_s_per_s']:.3f} s/s "
         f"({r['simulated_s'][1]:g}-{r['simulated_s'][2]:g} s): "
-        f"{100 * r['nonlinearity']:+.1f}% from linear"
+        f"{100 * r['marginal_cost_change']:+.1f}% (separate runs: subject to the machine's swings)"
     )
     per_repeat = ", ".join(f"{100 * x:+.0f}%" for x in r["nonlinearity_per_repeat"])
     print(
@@ -1085,7 +1092,11 @@ def print_growth(r: dict):
         f"each repeat alone: {per_repeat}"
     )
     chunks = ", ".join(f"{c:.3f}" for c in r["chunk_wall_s"])
-    print(f"  wall time of each {r['chunk_s']:g} s chunk of the longest run: {chunks}")
+    print(f"  wall time of each {r['chunk_s']:g} s chunk of the longest run (median): {chunks}")
+    print(
+        f"  trend of the cost per simulated second over the longest run: "
+        f"{100 * r['nonlinearity']:+.1f}% (the verdict)"
+    )
 
 
 # --------------------------------------------------------------------------
@@ -1258,7 +1269,7 @@ def evaluate_targets(results: dict) -> list[dict]:
     if "growth" in results:
         v = results["growth"]["nonlinearity"]
         add(
-            "wall time linear in simulated time (marginal-cost change)",
+            "wall time linear in simulated time (cost per simulated s, trend over 16 s)",
             v,
             f"|.| <= {LINEARITY_LIMIT}",
             None,
