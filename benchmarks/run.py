@@ -997,7 +997,7 @@ def print_scenarios(title: str, results: dict, force: bool):
 # Section: growth in simulated time
 
 
-GROWTH_SETTLE = 2.0
+GROWTH_SETTLE = 4.0
 """[s] of pressing before the growth timings start: the approach and the
 force transient are over by then, so every timed second does the same work."""
 

@@ -62,8 +62,9 @@ def test_position_control_cannot_hold_the_force_where_force_control_does(robot, 
     """The chapter's reason for force control, side by side.
 
     Stiff pure position control (task inverse dynamics at 60 rad/s, aimed
-    inside the nominal face) is tuned to press with 10 N on the nominal wall; force control
-    (7.46-7.51) is given 10 N. Both then meet the same uncertain walls.
+    2 mm inside the nominal face) presses with whatever force the contact's
+    stiffness gives; force control (7.46-7.51) is given 10 N. Both then meet
+    the same uncertain walls.
     """
     forces = {}
     for wall_name in ("nominal wall", "wall 2 cm farther", "wall 1 cm nearer"):
