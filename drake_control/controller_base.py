@@ -186,12 +186,7 @@ class ModelBasedController(LeafSystem):
         return self._model.CalcInverseDynamics(self._model_context, vdot, self._forces)
 
     def _CalcActuation(self, context: Context, output: BasicVector):
-        try:
-            tau = self._calc_actuation(context)
-        except np.linalg.LinAlgError:
-            tau = None
-        if tau is None or not all_finite(tau):
-            raise_non_finite(self, context, "the actuation")
+        tau = check_finite(self, context, "the actuation", lambda: self._calc_actuation(context))
         B_T = self._actuation_from_generalized
         output.set_value(tau if B_T is None else B_T @ tau)
 

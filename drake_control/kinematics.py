@@ -308,18 +308,7 @@ class TaskSpace:
         if not self._uses_angles:
             f = np.array(force_W, dtype=float)
             return f[self._rows] if self._selects else f
-        phi, theta, _ = self._angles(context).tolist()
-        tx, ty, tz = np.asarray(torque_W, dtype=float).tolist()
-        cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
-        # E^T torque, E of angle_rate_matrix written out.
-        f = np.array(
-            [
-                *np.asarray(force_W, dtype=float).tolist(),
-                tz,
-                cf * ty - sf * tx,
-                ct * (cf * tx + sf * ty) - st * tz,
-            ]
-        )
+        f = np.concatenate((force_W, angle_rate_matrix(self._angles(context)).T @ torque_W))
         return f[self._rows] if self._selects else f
 
     # -- Operations on pose vectors -----------------------------------------
