@@ -2,6 +2,7 @@
 
 import functools
 
+import numpy as np
 import pytest
 
 from drake_control import ROBOTS, load_scenario, make_controller_model, simulate
@@ -29,3 +30,26 @@ def scenario_run():
         return cache[key]
 
     return run
+
+
+def settle_from_offset(controller: str, robot: str, omega: float, offset):
+    """`controller`'s scenario holding its start pose for 1 s from rest `offset`
+    (rad per joint) away, with critical gains kp = w^2, kd = 2 w."""
+    return simulate(
+        load_scenario(
+            controller,
+            robot=robot,
+            reference="hold",
+            duration=1.0,
+            kp=omega**2,
+            kd=2 * omega,
+            initial_offset=offset,
+        )
+    )
+
+
+def critically_damped(e0, omega: float, t: np.ndarray) -> np.ndarray:
+    """e(t) = e0 (1 + w t) exp(-w t), the solution of e'' + 2 w e' + w^2 e = 0
+    from rest at e0, at the times `t` (one row per time)."""
+    t = np.asarray(t)[:, None]
+    return np.asarray(e0) * (1 + omega * t) * np.exp(-omega * t)

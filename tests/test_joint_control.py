@@ -4,7 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import controller_model
+from conftest import controller_model, critically_damped, settle_from_offset
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.controllers import InverseDynamicsController
 
@@ -103,21 +103,11 @@ def _offset_away_from_wall(robot):
 def test_inverse_dynamics_error_follows_7_19(robot):
     """With a perfect model, e'' + Kd e' + Kp e = 0: from e(0) = e0, e'(0) = 0 and
     critical damping (Kp = w^2, Kd = 2 w), e(t) = e0 (1 + w t) exp(-w t)."""
-    omega = 12.0
-    config = load_scenario(
-        "joint-inverse-dynamics",
-        robot=robot,
-        reference="hold",
-        duration=1.0,
-        kp=omega**2,
-        kd=2 * omega,
-        initial_offset=_offset_away_from_wall(robot),
-    )
-    result = simulate(config)
+    omega, offset = 12.0, _offset_away_from_wall(robot)
+    result = settle_from_offset("joint-inverse-dynamics", robot, omega, offset)
     assert np.abs(result.force_contact).max() == 0.0, "the arm must stay in free space"
-    e0 = -np.asarray(config.initial_offset)
-    t = result.t[:, None]
-    analytic = e0 * (1 + omega * t) * np.exp(-omega * t)
+    e0 = -np.asarray(offset)
+    analytic = critically_damped(e0, omega, result.t)
     error = result.q_desired - result.q
     # One plant step of discretization (h w = 0.012) bounds the mismatch.
     assert np.abs(error - analytic).max() < 0.02 * np.abs(e0).max()

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import controller_model
+from conftest import controller_model, critically_damped, settle_from_offset
 from pydrake.systems.controllers import InverseDynamicsController
 
 from drake_control import (
@@ -196,22 +196,11 @@ def test_task_inverse_dynamics_error_follows_its_linear_dynamics(robot):
     """x~'' + Kd x~' + Kp x~ = 0; from rest with critical gains, x~(t) = x~0 (1 + w t) e^(-w t)."""
     omega = 15.0
     offset = {"arm6": [0.03, -0.03, -0.03, 0.03, 0.03, 0.03], "planar2": [0.03, -0.03]}[robot]
-    result = simulate(
-        load_scenario(
-            "task-inverse-dynamics",
-            robot=robot,
-            reference="hold",
-            duration=1.0,
-            kp=omega**2,
-            kd=2 * omega,
-            initial_offset=offset,
-        )
-    )
+    result = settle_from_offset("task-inverse-dynamics", robot, omega, offset)
     assert np.abs(result.force_contact).max() == 0.0
     task = build_scenario(load_scenario("task-inverse-dynamics", robot=robot)).task
     error = task.pose_error(result.x_desired, result.x)
-    t = result.t[:, None]
-    analytic = error[0] * (1 + omega * t) * np.exp(-omega * t)
+    analytic = critically_damped(error[0], omega, result.t)
     assert np.abs(error - analytic).max() < 0.02 * np.abs(error[0]).max()
 
 
