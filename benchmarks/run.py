@@ -1037,13 +1037,18 @@ def bench_growth(settings: Settings) -> dict:
     w = [median(times[T]) for T in durations]
     c = [median(cpu[T]) for T in durations]
 
-    def nonlinearity(x):
-        first = (x[1] - x[0]) / (durations[1] - durations[0])
-        second = (x[2] - x[1]) / (durations[2] - durations[1])
+    def marginal_slopes(x):
+        """Wall per simulated second from the first to the second duration, and on."""
+        return (
+            (x[1] - x[0]) / (durations[1] - durations[0]),
+            (x[2] - x[1]) / (durations[2] - durations[1]),
+        )
+
+    def marginal_change(x):
+        first, second = marginal_slopes(x)
         return second / first - 1.0
 
-    slope_first = (w[1] - w[0]) / (durations[1] - durations[0])
-    slope_second = (w[2] - w[1]) / (durations[2] - durations[1])
+    slope_first, slope_second = marginal_slopes(w)
     chunk_medians = np.median(np.array(chunks), axis=0)
     # The verdict: the trend of the cost per simulated second along the longest
     # run (least-squares slope over its length, relative to its mean). Linear
@@ -1063,11 +1068,12 @@ def bench_growth(settings: Settings) -> dict:
         "slope_first_s_per_s": slope_first,
         "slope_second_s_per_s": slope_second,
         "nonlinearity": float(trend),
-        "marginal_cost_change": slope_second / slope_first - 1.0,
+        "marginal_cost_change": marginal_change(w),
         "cpu_median_s": c,
-        "cpu_nonlinearity": nonlinearity(c),
+        "cpu_nonlinearity": marginal_change(c),
         "nonlinearity_per_repeat": [
-            nonlinearity([times[T][r] for T in durations]) for r in range(settings.growth_repeats)
+            marginal_change([times[T][r] for T in durations])
+            for r in range(settings.growth_repeats)
         ],
         "chunk_s": chunk,
         "chunk_wall_s": [float(c) for c in chunk_medians],

@@ -305,10 +305,10 @@ class TaskSpace:
         Position components are the world force [N]; angle components are
         E^T times the world torque, so that J^T f is the joint torque.
         """
-        if not self._uses_angles:
+        if self._uses_angles:
+            f = np.concatenate((force_W, angle_rate_matrix(self._angles(context)).T @ torque_W))
+        else:
             f = np.array(force_W, dtype=float)
-            return f[self._rows] if self._selects else f
-        f = np.concatenate((force_W, angle_rate_matrix(self._angles(context)).T @ torque_W))
         return f[self._rows] if self._selects else f
 
     # -- Operations on pose vectors -----------------------------------------
