@@ -101,8 +101,7 @@ class WristForceSensor(LeafSystem):
         self._sensor_frame = sensor_joint.frame_on_child()
         tool = sensor_joint.child_body()
         tool_inertia = tool.default_spatial_inertia()
-        self._tool_mass = tool_inertia.get_mass()
-        self._weight_W = self._tool_mass * model.gravity_field().gravity_vector()
+        self._weight_W = tool_inertia.get_mass() * model.gravity_field().gravity_vector()
         # The tool is rigid: its tip, its centre of mass and the sensor frame Jc
         # keep fixed offsets in Jc, so the wrench at the tip is a constant
         # linear map of the reading and of the weight, both in Jc.
