@@ -6,7 +6,7 @@ wire them to a discrete MultibodyPlant whose arm touches a compliant wall.
 """
 
 from drake_control.force_control import ForceAdmittance, ParallelComposition, WristForceSensor
-from drake_control.gains import joint_gains, task_gains, unit_gains
+from drake_control.gains import joint_gains, task_gains, task_inertia, unit_gains
 from drake_control.joint_control import (
     JointInverseDynamicsController,
     JointPdController,
@@ -84,5 +84,6 @@ __all__ = [
     "scenario_names",
     "simulate",
     "task_gains",
+    "task_inertia",
     "unit_gains",
 ]

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from drake_control.models import ROBOTS
+from drake_control.results import CHATTER_TOLERANCE, STEADY_WINDOW
 
 SECTIONS = {
     "joint": ("joint-pd", "joint-pd-refvel", "joint-pd-gravity", "joint-inverse-dynamics"),
@@ -72,6 +73,17 @@ def _make_parser() -> argparse.ArgumentParser:
     run.add_argument("--csv", metavar="FILE", help="write the signals as CSV (time first)")
     run.add_argument("--realtime", action="store_true", help="run at wall-clock speed")
     run.add_argument("--config", metavar="YAML", help="a ScenarioConfig YAML file (NAME ignored)")
+
+    analyze = commands.add_parser(
+        "analyze", help="linearize a scenario's closed loop: eigenvalues, spectral radius"
+    )
+    analyze.add_argument("name", metavar="NAME", help="a scenario (see 'drake-control list')")
+    _add_common(analyze)
+    analyze.add_argument(
+        "--at", metavar="T", type=float, help="operating point [s] (default: the duration)"
+    )
+    analyze.add_argument("--plot", metavar="FILE", help="write a PNG of the poles")
+    analyze.add_argument("--config", metavar="YAML", help="a ScenarioConfig YAML file")
 
     compare = commands.add_parser("compare", help="run the laws of one section side by side")
     compare.add_argument("section", metavar="SECTION", help=f"one of: {', '.join(SECTIONS)}")
@@ -139,6 +151,14 @@ def _warn(metrics: dict[str, float]):
             f"inverse-kinematics solution (q_desired is NaN there)",
             file=sys.stderr,
         )
+    if metrics.get("actuation_chatter_Nm", 0.0) > CHATTER_TOLERANCE:
+        print(
+            f"warning: the actuation chatters: joint {metrics['chatter_joint'] + 1:.0f} "
+            f"alternates by +-{metrics['actuation_chatter_Nm']:.3g} N m, around "
+            f"{metrics['chatter_frequency_Hz']:.0f} Hz, over the last {STEADY_WINDOW:g} s "
+            f"(the loop is unstable or nearly so: 'drake-control analyze' shows its poles)",
+            file=sys.stderr,
+        )
     if metrics.get("force_reached", 1.0) < 1.0:
         print(
             f"warning: the force reference of {metrics['force_reference_N']:g} N was not reached: "
@@ -146,6 +166,35 @@ def _warn(metrics: dict[str, float]):
             f"(in contact {100 * metrics['contact_fraction']:.0f}% of the time)",
             file=sys.stderr,
         )
+
+
+def _config(args):
+    """The ScenarioConfig that `args` names (NAME or --config), with the overrides."""
+    from drake_control import scenario as scenarios
+
+    if args.config:
+        config = scenarios.load_scenario_file(args.config)
+        config = dataclasses.replace(config, **_overrides(args))
+        return scenarios.validate(config)
+    return scenarios.load_scenario(args.name, **_overrides(args))
+
+
+def _analyze(args) -> int:
+    from drake_control.analysis import format_report, linearize
+
+    plot = _writable(args.plot, "--plot")
+    config = _config(args)
+    if args.at is not None and not (0 <= args.at <= config.duration):
+        raise UsageError(f"--at must be a time from 0 to the duration {config.duration:g} s")
+    linearization = linearize(config, at=args.at)
+    print(f"{config.controller} on {config.robot}")
+    print(format_report(linearization))
+    if plot is not None:
+        from drake_control.plotting import plot_poles
+
+        plot_poles(linearization, plot, title=f"{config.controller} on {config.robot}")
+        print(f"wrote {plot}")
+    return 0
 
 
 def _run(args) -> int:
@@ -156,12 +205,7 @@ def _run(args) -> int:
         _writable(args.plot, "--plot"),
         _writable(args.csv, "--csv"),
     )
-    if args.config:
-        config = scenarios.load_scenario_file(args.config)
-        config = dataclasses.replace(config, **_overrides(args))
-        scenarios.validate(config)
-    else:
-        config = scenarios.load_scenario(args.name, **_overrides(args))
+    config = _config(args)
 
     meshcat = None
     if not args.no_meshcat or html is not None:
@@ -249,6 +293,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
         if args.command == "run":
             return _run(args)
+        if args.command == "analyze":
+            return _analyze(args)
         return _compare(args)
     except UsageError as error:
         print(f"drake-control: error: {error}", file=sys.stderr)

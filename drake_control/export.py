@@ -47,6 +47,8 @@ _COLUMNS = (
     ("rms_orientation_error_deg", "rms ori [deg]", "{:.2f}"),
     ("max_abs_actuation", "peak torque [N m]", "{:.1f}"),
     ("steady_force_error_N", "force err [N]", "{:+.3f}"),
+    ("force_ripple_std_N", "force std [N]", "{:.4f}"),
+    ("actuation_chatter_Nm", "chatter [N m]", "{:.1e}"),
     ("rms_tangential_error_mm", "rms tang [mm]", "{:.2f}"),
     ("real_time_factor", "x real time", "{:.1f}"),
 )

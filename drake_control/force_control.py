@@ -2,6 +2,58 @@
 
 Sign convention: a task force f is what the tool exerts on the environment
 (pushing into the wall gives +x), dual to the pose x (see `TaskSpace.task_force`).
+
+Stability of the force loop (measured with `drake_control.analysis`)
+--------------------------------------------------------------------
+The loop of 7.46-7.51 is sampled: the wrist sensor reports the force of the
+previous plant step (period T), and the controller's actuation is applied
+over the next. Two paths carry that one-step-old force f back to the
+contact:
+
+* The inertia path. 7.48 turns f into the commanded acceleration
+  ``x''_c = (f_r - f - F_c x'_c) / B_c`` at once, and inverse dynamics
+  (7.40) multiplies it by the arm's task-space inertia
+  ``Lambda = (J B^-1 J^T)^-1``; 7.46 adds ``J^T f``. A change df of the
+  measured force changes the force the arm applies at the tip by
+  ``(1 - Lambda_xx / B_c) df`` along the normal. The tip is held by the
+  wall and, sideways, by sticking friction, so a fraction rho of an applied
+  change becomes contact force within the same step instead of motion (on
+  arm6 at 10 N, rho = 0.22; 0.003 without friction) and the sensor reports
+  it one step later. The loop gain per step is about
+  ``-rho (Lambda_xx / B_c - 1)``: past -1 the force alternates every step
+  (an eigenvalue beyond -1, period-2 chatter at 1 / (2T)). The geared arm6
+  has Lambda_xx = 15 kg along x: the old virtual mass B_c = 2 kg gave
+  -0.22 x 6.4 = -1.4 (the whole loop's eigenvalue -1.05 at 10 N); the
+  planar arm (Lambda_xx = 1.6 kg < 2) did not chatter. rho grows with the
+  press (the hydroelastic stiffness grows with depth, sticking holds
+  harder), which is why 25 N chattered first; a 5 ms low-pass hid it by
+  attenuating the loop at 500 Hz tenfold; F_c is not on this path.
+  Condition: ``rho |Lambda_xx / B_c - 1| < 1``, met for any wall (rho <= 1)
+  by ``B_c >= Lambda_xx / 2``.
+* The damper path, the force loop itself: ``F_c x'_c = f~`` integrates the
+  force error, so on a wall of stiffness k_e (``dF/dx``) with one step of
+  delay the loop gain ``g = k_e T / F_c`` must stay below 1.
+
+The scenarios' design (`scenario.admittance_parameters`): B_c = Lambda_xx of
+the controller's model at the start pose, which cancels the inertia path on
+the normal axis (the measured force then reaches the torques only through
+x_c), and F_c = max(|f_r|, 1 N) / v with v = 0.03 m/s, the free-space
+approach speed, the same for every force. For the sphere on the wall
+(f ~ d^2 at depth d) that gives g = 2 v T / d, and the force loop's roots
+are those of ``B_c s^2 + F_c s + k_e``. Over 2-50 N and 0.1x-30x the
+nominal modulus, g stays below 0.3 at T = 2 ms. The cost in force bandwidth:
+on arm6 at 10 N on the nominal wall the loop is 14.7 s^2 + 333 s + 8456
+(3.8 Hz, damping ratio 0.47) where the old 2 s^2 + 300 s + 8456 had an
+overdamped dominant pole at 31 rad/s (4.9 Hz); the free-space admittance
+pole F_c / B_c drops from 150 to 23 1/s, so the approach reaches its speed
+in about 45 ms instead of 7 ms.
+
+Timing: a discrete plant's sampled output ports (Drake's default) are
+updated by an unrestricted update that runs before the discrete updates
+of the same time, so a discrete system (the admittance) read a force one
+step fresher than a stateless one (the controller). The scenarios use live
+output ports and the sensor holds the one-step-old reading in its own
+state: every system reads the same sample, and the delay is numeric state.
 """
 
 from __future__ import annotations
@@ -33,26 +85,32 @@ def _skew(p: np.ndarray) -> np.ndarray:
 class WristForceSensor(LeafSystem):
     """A six-axis force/torque sensor in the wrist weld ``ft_sensor``.
 
-    It reads the weld's reaction force from the simulated plant (the force of
-    the flange on the tool, in the joint frame), expresses it in world,
-    adds the tool's weight back (the tool is at rest or slow, so its inertia
-    is neglected), shifts it to ``tool_tip`` and outputs the wrench the tool
-    exerts on the environment as the task force f dual to x (m).
+    Every `period` it samples the weld's reaction force (the force of the
+    flange on the tool, in the weld's child frame Jc) from the simulated
+    plant into its discrete state; its output expresses the held reading in
+    world at the current pose, adds the tool's weight back (the tool's
+    inertia is neglected), shifts it to ``tool_tip`` and gives the wrench the
+    tool exerts on the environment as the task force f dual to x (m).
     ``ContactResults`` are never read: this is a sensor model.
 
-    On a discrete plant the reaction-force port is sampled: it reports the
-    forces of the previous step, so the reading is one step old (which also
-    means no algebraic loop through the controller). Before the first step
-    the port holds zeros; the sensor then reads zero.
+    Timing (the same whatever the options): the plant must have live output
+    ports (``MultibodyPlantConfig(use_sampled_output_ports=False)``), so the
+    sample taken at t_k is the reaction of the plant's step from t_k to
+    t_k+1; the output at t_k+1 reports it: the reading is one step old, and
+    the delay is numeric state of this system (no algebraic loop, and the
+    closed loop's step map is a function of numeric state alone, which
+    `drake_control.analysis` linearizes). At initialization the state is set
+    to the reading of the tool at rest in free space, so the output starts
+    at zero.
 
-    Optional first-order low-pass (time constant `filter_time_constant`),
-    zero-mean Gaussian noise (`noise_stddev` per axis, drawn from `seed` and
-    the step index, so runs repeat exactly) and a transport delay of
-    `delay_steps` periods make the output a discrete state sampled every
-    `period` (a FIFO of the last readings, in the Context). So does a tare:
-    the reading at the first sample at or after `tare_time` (choose a time
-    when the robot moves slowly in free space) becomes the sensor's zero,
-    which removes what the tool model leaves, such as an unmodelled payload.
+    Options, applied per sensor channel in Jc, in this order: zero-mean
+    Gaussian noise (`noise_stddev` per channel, drawn from `seed` and the
+    sample index, so runs repeat exactly), a first-order low-pass (time
+    constant `filter_time_constant`, its exact step over the period), and a
+    transport delay of `delay_steps` more periods. A tare zeroes the sensor
+    at the first sample at or after `tare_time` (choose a time when the robot
+    moves slowly in free space), which removes what the tool model leaves,
+    such as an unmodelled payload; before that time the tare changes nothing.
 
     .. pydrake_system::
 
@@ -64,14 +122,15 @@ class WristForceSensor(LeafSystem):
         - measured_force
         - wrench
 
-    ``wrench`` is [torque; force] in world at the tool tip [N m, N] (unfiltered).
+    ``wrench`` is the same reading as [torque; force] in world at the tool
+    tip [N m, N].
 
     Args:
-        plant: the simulated plant (finalized), to find the weld's index.
+        plant: the simulated plant (finalized, live output ports), to find
+            the weld's index.
         task: the TaskSpace of the controller's model (kinematics, tool mass).
         robot_instance: the robot's model instance in `plant` (if several).
-        period: sampling period [s] of the filter and noise (default: the
-            plant's time step).
+        period: sampling period [s] (default: the plant's time step).
         filter_time_constant: low-pass time constant [s] (0: none).
         noise_stddev: noise standard deviation [N, N m] (0: none).
         seed: the noise seed.
@@ -93,6 +152,12 @@ class WristForceSensor(LeafSystem):
         tare_time: float | None = None,
     ):
         super().__init__()
+        if plant.time_step() > 0 and plant.has_sampled_output_ports():
+            raise ValueError(
+                "WristForceSensor needs the plant's live output ports: build the plant with "
+                "MultibodyPlantConfig(use_sampled_output_ports=False) (the sensor holds the "
+                "one-step-old reading itself)"
+            )
         self.task = task
         model = task.model
         args = (SENSOR_JOINT,) if robot_instance is None else (SENSOR_JOINT, robot_instance)
@@ -121,8 +186,10 @@ class WristForceSensor(LeafSystem):
             [[np.eye(3), _skew(p_TipJc)], [np.zeros((3, 3)), np.eye(3)]]
         )
         self._weight_to_tip = np.vstack([_skew(p_TipCm), np.eye(3)])
+        # The reaction of a tool at rest in free space holds its weight:
+        # reaction_to_tip F + weight_to_tip w = 0, so F = -tip_to_reaction w.
+        self._rest_reading = -np.linalg.solve(self._reaction_to_tip, self._weight_to_tip)
         self._n = model.num_velocities()
-        m = task.num_axes
 
         self._reaction_forces = self.DeclareAbstractInputPort(
             "reaction_forces", plant.get_reaction_forces_output_port().Allocate()
@@ -143,39 +210,28 @@ class WristForceSensor(LeafSystem):
         if tare_time is not None and not (np.isfinite(tare_time) and tare_time >= 0):
             raise ValueError(f"tare_time must be None or a time >= 0 s, got {tare_time}")
         self.tare_time = tare_time
-        self._m = m
-        if (
-            self.filter_time_constant > 0
-            or self.noise_stddev > 0
-            or self.delay_steps > 0
-            or self.tare_time is not None
-        ):
-            self._alpha = (
-                -np.expm1(-self.period / self.filter_time_constant)
-                if self.filter_time_constant > 0
-                else 1.0
-            )
-            # [newest filtered reading, ..., the reading delay_steps periods old]
-            self._state = self.DeclareDiscreteState(m * (self.delay_steps + 1))
-            self._tare = self.DeclareDiscreteState(m + 1)  # [zero offset; 1 once tared]
-            self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._UpdateReading)
-            self._measured_force = self.DeclareVectorOutputPort(
-                "measured_force",
-                m,
-                lambda context, output: output.SetFromVector(
-                    context.get_discrete_state(0).get_value()[-m:]
-                ),
-                prerequisites_of_calc={self.xd_ticket()},
-            )
-        else:
-            self._measured_force = self.DeclareVectorOutputPort(
-                "measured_force",
-                m,
-                self._CalcMeasuredForce,
-                prerequisites_of_calc={self.all_input_ports_ticket()},
-            )
+        self._alpha = (
+            -np.expm1(-self.period / self.filter_time_constant)
+            if self.filter_time_constant > 0
+            else 1.0
+        )
+        # [newest filtered reading, ..., the reading delay_steps periods old], in Jc.
+        self._readings = self.DeclareDiscreteState(6 * (self.delay_steps + 1))
+        self._tare = self.DeclareDiscreteState(7)  # [zero offset at the tip in Jc; 1 once tared]
+        self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._UpdateReading)
+        self.DeclareInitializationDiscreteUpdateEvent(self._InitializeReading)
+        output_tickets = {
+            self.xd_ticket(),
+            self.input_port_ticket(self._estimated_state.get_index()),
+        }
+        self._measured_force = self.DeclareVectorOutputPort(
+            "measured_force",
+            task.num_axes,
+            self._CalcMeasuredForce,
+            prerequisites_of_calc=output_tickets,
+        )
         self._wrench = self.DeclareVectorOutputPort(
-            "wrench", 6, self._CalcWrench, prerequisites_of_calc={self.all_input_ports_ticket()}
+            "wrench", 6, self._CalcWrench, prerequisites_of_calc=output_tickets
         )
 
     def get_input_port_reaction_forces(self):
@@ -190,57 +246,59 @@ class WristForceSensor(LeafSystem):
     def get_output_port_wrench(self):
         return self._wrench
 
-    def _environment_wrench(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
-        """Returns (torque_W, force_W) that the tool exerts on the environment, at the tip.
+    def _rotation(self, context: Context) -> np.ndarray:
+        """Returns R_WJc at the estimated state (set into the model context)."""
+        eval_state_into(self, context, self._estimated_state, self.task.model, self._model_context)
+        return self._sensor_frame.CalcRotationMatrixInWorld(self._model_context).matrix()
 
-        Before the plant's first step its sampled reaction forces are all zero
-        (a stepped weld always carries at least the tool's weight): then zero.
-        """
-        F_Jc = self._reaction_forces.Eval(context)[self._joint_index].get_coeffs()
-        if F_Jc.dot(F_Jc) == 0.0:
-            return np.zeros(3), np.zeros(3)
-        model, model_context = self.task.model, self._model_context
-        eval_state_into(self, context, self._estimated_state, model, model_context)
-        R_WJc = self._sensor_frame.CalcRotationMatrixInWorld(model_context).matrix()
-        wrench_Jc = self._reaction_to_tip @ F_Jc + self._weight_to_tip @ (self._weight_W @ R_WJc)
+    def _tip_wrench_Jc(self, reading_Jc: np.ndarray, R_WJc: np.ndarray) -> np.ndarray:
+        """Returns [torque; force] at the tip in Jc that the tool exerts on the
+        environment, for the weld reading `reading_Jc` at orientation `R_WJc`."""
+        return self._reaction_to_tip @ reading_Jc + self._weight_to_tip @ (self._weight_W @ R_WJc)
+
+    def _environment_wrench(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
+        """Returns (torque_W, force_W) that the tool exerts on the environment, at the tip."""
+        R_WJc = self._rotation(context)
+        state = context.get_discrete_state(self._readings).get_value()
+        tare = context.get_discrete_state(self._tare).get_value()
+        wrench_Jc = self._tip_wrench_Jc(state[-6:], R_WJc) - tare[:6]
         torque_W, force_W = wrench_Jc.reshape(2, 3) @ R_WJc.T
         return torque_W, force_W
 
-    def _raw_reading(self, context: Context) -> np.ndarray:
+    def _CalcMeasuredForce(self, context: Context, output: BasicVector):
         def reading():
             torque_W, force_W = self._environment_wrench(context)
             return self.task.task_force(self._model_context, force_W, torque_W)
 
-        return check_finite(self, context, "the measured force", reading)
-
-    def _CalcMeasuredForce(self, context: Context, output: BasicVector):
-        output.SetFromVector(self._raw_reading(context))
+        output.SetFromVector(check_finite(self, context, "the measured force", reading))
 
     def _CalcWrench(self, context: Context, output: BasicVector):
         torque_W, force_W = self._environment_wrench(context)
         output.SetFromVector(np.concatenate([torque_W, force_W]))
 
+    def _InitializeReading(self, context: Context, discrete_state):
+        rest = self._rest_reading @ (self._weight_W @ self._rotation(context))
+        discrete_state.set_value(self._readings, np.tile(rest, self.delay_steps + 1))
+
     def _UpdateReading(self, context: Context, discrete_state):
-        reading = self._raw_reading(context)
+        reading = self._reaction_forces.Eval(context)[self._joint_index].get_coeffs()
         if self.noise_stddev > 0:
             step = int(round(context.get_time() / self.period))
             rng = np.random.default_rng((self.seed, step))
             reading = reading + rng.normal(0.0, self.noise_stddev, reading.size)
+        fifo = context.get_discrete_state(self._readings).get_value()
+        newest = fifo[:6]
+        newest = newest + self._alpha * (reading - newest)
+        discrete_state.set_value(self._readings, np.concatenate([newest, fifo[:-6]]))
         tare = context.get_discrete_state(self._tare).get_value()
         if (
             self.tare_time is not None
             and tare[-1] == 0.0
             and context.get_time() >= self.tare_time - 1e-12
-            and self._reaction_forces.Eval(context)[self._joint_index].get_coeffs().any()
         ):
-            tare = np.concatenate([reading, [1.0]])
-            discrete_state.set_value(self._tare, tare)
-        reading = reading - tare[:-1]
-        fifo = context.get_discrete_state(0).get_value()
-        newest = fifo[: self._m]
-        discrete_state.set_value(
-            0, np.concatenate([newest + self._alpha * (reading - newest), fifo[: -self._m]])
-        )
+            # Zero the reading this sample reports (the output's, at the current pose).
+            offset = self._tip_wrench_Jc(fifo[-6:], self._rotation(context))
+            discrete_state.set_value(self._tare, np.concatenate([offset, [1.0]]))
 
 
 class ForceAdmittance(ReferenceOutputs, Diagram):

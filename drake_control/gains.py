@@ -42,6 +42,28 @@ def unit_gains(size: int, natural_frequency: float, damping_ratio: float = 1.0):
     )
 
 
+def task_inertia(task, q, inertia: str = "apparent") -> np.ndarray:
+    """Returns an inertia m_i of each task axis at configuration `q` [kg, kg m^2].
+
+    * ``"apparent"``: m_i = 1 / (J B^-1 J^T)_ii, what a force along axis i
+      alone accelerates.
+    * ``"task"``: m_i = diag((J B^-1 J^T)^-1), the task-space (operational)
+      inertia Lambda, which is far larger on axes coupled to heavy links:
+      the force that inverse dynamics (7.40) spends on a unit acceleration
+      of axis i.
+    """
+    model = task.model
+    context = model.CreateDefaultContext()
+    model.SetPositions(context, np.asarray(q, dtype=float))
+    J = task.jacobian(context)
+    mobility = J @ np.linalg.solve(model.CalcMassMatrix(context), J.T)
+    if inertia == "apparent":
+        return 1.0 / np.diag(mobility)
+    if inertia == "task":
+        return np.diag(np.linalg.inv(mobility))
+    raise ValueError(f"unknown inertia {inertia!r}; valid: 'apparent', 'task'")
+
+
 def task_gains(
     task,
     q,
@@ -51,28 +73,14 @@ def task_gains(
 ):
     """Returns per-axis (kp, kd) = (m_i w^2, 2 zeta w m_i) for the task laws 7.23, 7.29.
 
-    m_i is an inertia of task axis i at configuration `q`, in the role that
-    B_ii plays in `joint_gains`:
-
-    * ``"apparent"``: m_i = 1 / (J B^-1 J^T)_ii, what a force along axis i
-      alone accelerates. Each axis alone then has frequency w, and the
-      damping stays well inside the 1 kHz stability bound: use it with a
-      damping term (7.29).
-    * ``"task"``: m_i = diag((J B^-1 J^T)^-1), the task-space inertia, which
-      is far larger on axes coupled to heavy links. It gives the stiffer
-      springs that the pure P law (7.23) needs against gravity; with a
-      damping term it would make the light wrist unstable.
+    m_i is an inertia of task axis i at configuration `q` (`task_inertia`),
+    in the role that B_ii plays in `joint_gains`: the ``"apparent"`` one
+    gives each axis alone the frequency w, and the damping stays well inside
+    the 1 kHz stability bound: use it with a damping term (7.29). The
+    ``"task"`` inertia gives the stiffer springs that the pure P law (7.23)
+    needs against gravity; with a damping term it would make the light wrist
+    unstable.
     """
     _check_bandwidth(natural_frequency, damping_ratio)
-    model = task.model
-    context = model.CreateDefaultContext()
-    model.SetPositions(context, np.asarray(q, dtype=float))
-    J = task.jacobian(context)
-    mobility = J @ np.linalg.solve(model.CalcMassMatrix(context), J.T)
-    if inertia == "apparent":
-        masses = 1.0 / np.diag(mobility)
-    elif inertia == "task":
-        masses = np.diag(np.linalg.inv(mobility))
-    else:
-        raise ValueError(f"unknown inertia {inertia!r}; valid: 'apparent', 'task'")
+    masses = task_inertia(task, q, inertia)
     return masses * natural_frequency**2, masses * 2.0 * damping_ratio * natural_frequency

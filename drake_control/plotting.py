@@ -253,3 +253,53 @@ def plot_comparison(
     axes[panels[-1]].set_xlabel("time t [s]")
     figure.suptitle(title or f"Comparison of {len(results)} control laws")
     return _save(figure, filename)
+
+
+def plot_poles(linearization, filename: str | Path | None = None, title: str = "") -> Figure:
+    """Plots the closed loop's eigenvalues in the z-plane with the unit circle.
+
+    Left: the whole circle (a pole outside it grows; one near -1 is period-2
+    chatter). Right: the neighbourhood of z = 1, where a loop sampled at
+    1 kHz keeps its slow modes, with the chapter's predicted poles beside
+    the computed ones.
+
+    Args:
+        linearization: a `drake_control.analysis.Linearization`.
+        filename: where to write the PNG; None: only return the figure.
+        title: the figure's title.
+    """
+    lin = linearization
+    figure = Figure(figsize=(_WIDTH, 4.4), layout="constrained")
+    whole, near_one = figure.subplots(1, 2)
+    circle = np.exp(1j * np.linspace(0, 2 * np.pi, 400))
+    predicted = np.array([p.eigenvalue for p in lin.predictions], complex)
+    near = np.abs(lin.eigenvalues - 1) < 0.1
+    for axes in (whole, near_one):
+        axes.plot(circle.real, circle.imag, color="0.6", lw=1, label="|z| = 1")
+        axes.plot(
+            lin.eigenvalues.real, lin.eigenvalues.imag, "x", color="C3", ms=7, label="computed"
+        )
+        if predicted.size:
+            axes.plot(
+                predicted.real,
+                predicted.imag,
+                "o",
+                mfc="none",
+                color="C0",
+                ms=9,
+                label="chapter (exp(s P))",
+            )
+        axes.axhline(0, color="0.85", lw=0.8)
+        axes.axvline(0, color="0.85", lw=0.8)
+        axes.set_xlabel("Re z")
+        axes.set_aspect("equal", adjustable="box")
+    whole.set_ylabel("Im z")
+    whole.set_title(f"spectral radius {lin.spectral_radius:.6f}")
+    whole.legend(loc="lower left", fontsize=8)
+    zoom = np.concatenate([lin.eigenvalues[near], predicted[np.abs(predicted - 1) < 0.1]])
+    half = max(0.01, 1.15 * float(np.max(np.abs(zoom - 1)))) if zoom.size else 0.1
+    near_one.set_xlim(1 - 2 * half, 1 + 0.5 * half)
+    near_one.set_ylim(-1.25 * half, 1.25 * half)
+    near_one.set_title(f"near z = 1 (period P = {1e3 * lin.period:g} ms)")
+    figure.suptitle(title or "Closed-loop poles")
+    return _save(figure, filename)

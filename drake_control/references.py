@@ -63,6 +63,16 @@ def joint_trajectory(waypoints, segment_duration: float, hold: float = 0.0) -> P
     return _piecewise_polynomial(pieces)
 
 
+def force_ramp(force, ramp_time: float) -> PiecewisePolynomial:
+    """Returns a force reference that rises from zero to `force` (m) at rest
+    to rest over `ramp_time` [s] (minimum jerk), then holds it; a step at
+    t = 0 if `ramp_time` is 0."""
+    force = np.asarray(force, dtype=float)
+    if ramp_time == 0:
+        return joint_trajectory([force], 1.0)
+    return joint_trajectory([np.zeros_like(force), force], ramp_time)
+
+
 def _minimum_jerk_coefficients(x0: np.ndarray, delta: np.ndarray, T: float) -> np.ndarray:
     """Returns the (m, 6) coefficients in t of x0 + delta (10 tau^3 - 15 tau^4 + 6 tau^5),
     tau = t / T: at rest (zero velocity and acceleration) at t = 0 and t = T."""

@@ -12,6 +12,8 @@ FORCE_TOLERANCE = 0.05
 """Relative band around the force reference that counts as reached."""
 STEADY_WINDOW = 0.5
 """Length [s] of the end window over which steady values are averaged."""
+CHATTER_TOLERANCE = 0.01
+"""[N m] An actuation alternation (period-2 amplitude) above this is chatter."""
 
 
 class ContactForceMonitor(LeafSystem):
@@ -201,8 +203,48 @@ def make_result(scenario, context: Context, wall_time: float) -> Result:
     return result
 
 
-def _rms(values: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(values**2))) if values.size else 0.0
+def _rms(values: np.ndarray, axis=None):
+    if not values.size:
+        return 0.0
+    return np.sqrt(np.mean(values**2, axis=axis))
+
+
+def alternation(signal: np.ndarray) -> np.ndarray:
+    """Returns, per column of the (T, k) `signal`, rms(second difference) / 4.
+
+    For a period-2 alternation a (-1)^k that is a; an oscillation at
+    frequency f counts with the weight sin^2(pi f h), and a smooth signal
+    gives about h^2 |s''| (h the sample period): a measure of the power
+    near the Nyquist frequency, blind to slow motion.
+    """
+    if signal.shape[0] < 3:
+        return np.zeros(signal.shape[1])
+    return _rms(np.diff(signal, n=2, axis=0), axis=0) / 4.0
+
+
+def dominant_frequency(signal: np.ndarray, period: float) -> float:
+    """Returns the frequency [Hz] of the largest spectral peak of the second
+    difference of the 1-D `signal` sampled every `period` (the chatter's)."""
+    if signal.size < 3:
+        return 0.0
+    spectrum = np.abs(np.fft.rfft(np.diff(signal, n=2)))
+    return float(np.fft.rfftfreq(signal.size - 2, period)[np.argmax(spectrum)])
+
+
+def actuation_metrics(actuation: np.ndarray, period: float) -> dict[str, float]:
+    """Returns the step-to-step behaviour of the (T, n) `actuation`, sampled every
+    control `period`: the largest rms step-to-step change of a torque, its
+    largest period-2 alternation (`alternation`) and, for that joint, the
+    frequency where that power lies."""
+    step = np.diff(actuation, axis=0)
+    chatter = alternation(actuation)
+    worst = int(np.argmax(chatter)) if chatter.size else 0
+    return {
+        "actuation_step_rms_Nm": float(np.max(_rms(step, axis=0))) if step.size else 0.0,
+        "actuation_chatter_Nm": float(chatter[worst]) if chatter.size else 0.0,
+        "chatter_joint": float(worst),
+        "chatter_frequency_Hz": dominant_frequency(actuation[:, worst], period),
+    }
 
 
 def compute_metrics(result: Result, scenario) -> dict[str, float]:
@@ -213,17 +255,17 @@ def compute_metrics(result: Result, scenario) -> dict[str, float]:
     valid = np.all(np.isfinite(result.q_desired), axis=1)
     metrics["unreachable_reference_samples"] = float(np.count_nonzero(~valid))
     joint_error = np.linalg.norm(result.q_desired[valid] - result.q[valid], axis=1)
-    metrics["rms_joint_error_rad"] = _rms(joint_error)
+    metrics["rms_joint_error_rad"] = float(_rms(joint_error))
     metrics["max_joint_error_rad"] = float(joint_error.max()) if joint_error.size else 0.0
 
     pose_error = task.pose_error(result.x_desired, result.x)
     is_angle = np.array([a in ("phi", "theta", "psi") for a in task.axes])
     position_error = np.linalg.norm(pose_error[:, ~is_angle], axis=1) * 1e3
-    metrics["rms_position_error_mm"] = _rms(position_error)
+    metrics["rms_position_error_mm"] = float(_rms(position_error))
     metrics["max_position_error_mm"] = float(position_error.max())
     if is_angle.any():
         angle_error = np.degrees(np.linalg.norm(pose_error[:, is_angle], axis=1))
-        metrics["rms_orientation_error_deg"] = _rms(angle_error)
+        metrics["rms_orientation_error_deg"] = float(_rms(angle_error))
         metrics["max_orientation_error_deg"] = float(angle_error.max())
 
     limits = plant.GetEffortUpperLimits()[
@@ -235,6 +277,11 @@ def compute_metrics(result: Result, scenario) -> dict[str, float]:
     metrics["max_abs_actuation"] = float(np.abs(result.actuation).max())
     saturated = np.any(np.abs(result.actuation) >= limits * (1 - 1e-9), axis=1)
     metrics["saturation_fraction"] = float(np.mean(saturated))
+    # Step-to-step behaviour over the steady window, one sample per control period.
+    config = scenario.config
+    stride = max(1, round((config.control_period or config.time_step) / config.time_step))
+    steady = result.t >= result.t[-1] - STEADY_WINDOW
+    metrics.update(actuation_metrics(result.actuation[steady][::stride], stride * config.time_step))
 
     if scenario.sensor is not None:
         metrics.update(_force_metrics(result, scenario))
@@ -251,6 +298,9 @@ def _force_metrics(result: Result, scenario) -> dict[str, float]:
     metrics = {
         "force_reference_N": reference,
         "steady_contact_force_N": mean_contact,
+        "force_ripple_std_N": float(np.std(contact[steady])),
+        "force_ripple_p2p_N": float(np.ptp(contact[steady])),
+        "force_chatter_N": float(alternation(contact[steady, None])[0]),
         "steady_measured_force_N": float(np.mean(result.force_measured[steady, normal])),
         "steady_force_error_N": mean_contact - reference,
         "max_contact_force_N": float(np.linalg.norm(result.force_contact, axis=1).max()),
@@ -261,6 +311,6 @@ def _force_metrics(result: Result, scenario) -> dict[str, float]:
     if result.x_trajectory is not None:
         tangential = [i for i, a in enumerate(task.axes) if a in ("y", "z") and i != normal]
         error = np.linalg.norm(result.x_trajectory[:, tangential] - result.x[:, tangential], axis=1)
-        metrics["rms_tangential_error_mm"] = _rms(error) * 1e3
+        metrics["rms_tangential_error_mm"] = float(_rms(error)) * 1e3
         metrics["max_tangential_error_mm"] = float(error.max()) * 1e3
     return metrics

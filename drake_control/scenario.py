@@ -22,7 +22,6 @@ from pydrake.multibody.plant import (
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import (
-    ConstantVectorSource,
     TrajectorySource,
     VectorLogSink,
     ZeroOrderHold,
@@ -31,7 +30,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from drake_control.controller_base import as_gain
 from drake_control.force_control import ForceAdmittance, ParallelComposition, WristForceSensor
-from drake_control.gains import joint_gains, task_gains, unit_gains
+from drake_control.gains import joint_gains, task_gains, task_inertia, unit_gains
 from drake_control.joint_control import (
     JointInverseDynamicsController,
     JointPdController,
@@ -52,6 +51,7 @@ from drake_control.references import (
     PointToPoint,
     Sequence,
     TaskPath,
+    force_ramp,
     joint_trajectory,
     task_reference_source,
 )
@@ -129,11 +129,23 @@ class ScenarioConfig:
     force_reference: float = 10.0
     """Commanded contact force [N] along the wall's inward normal (+x)."""
 
-    admittance_mass: float = 2.0
-    """Virtual mass B_c of the force axis [kg] (eq. 7.48)."""
+    admittance_mass: float | None = None
+    """Virtual mass B_c of the force axis [kg] (eq. 7.48); None: the arm's
+    task-space inertia along the wall's normal at the start pose, Lambda_xx
+    (see `drake_control.force_control`: a lighter virtual mass lets the
+    one-step-old measured force pump the contact)."""
 
-    admittance_damping: float = 300.0
-    """Virtual damping F_c of the force axis [N s/m] (eq. 7.48)."""
+    admittance_damping: float | None = None
+    """Virtual damping F_c of the force axis [N s/m] (eq. 7.48); None:
+    max(|force_reference|, 1 N) / approach_speed."""
+
+    approach_speed: float = 0.03
+    """[m/s] In free space the admittance moves at f~ / F_c: the speed at
+    which the tool approaches the wall when F_c is derived (None)."""
+
+    force_ramp_time: float = 0.3
+    """[s] The force reference rises from 0 to `force_reference` over this
+    time (a minimum-jerk ramp; 0: a step at t = 0)."""
 
     position_depth: float = 0.005
     """How far inside the nominal face [m] the task reference "position" aims
@@ -200,13 +212,17 @@ def validate(config: ScenarioConfig) -> ScenarioConfig:
         "damping_ratio",
         "payload_mass",
         "model_payload_mass",
-        "admittance_damping",
         "slide_speed",
+        "force_ramp_time",
         "sensor_filter_time_constant",
         "sensor_noise",
     ):
         _check_finite_number(name, getattr(config, name), minimum=0.0)
-    _check_finite_number("admittance_mass", config.admittance_mass, minimum=0.0, strict=True)
+    if config.admittance_mass is not None:
+        _check_finite_number("admittance_mass", config.admittance_mass, minimum=0.0, strict=True)
+    if config.admittance_damping is not None:
+        _check_finite_number("admittance_damping", config.admittance_damping, minimum=0.0)
+    _check_finite_number("approach_speed", config.approach_speed, minimum=0.0, strict=True)
     _check_finite_number("model_mass_scale", config.model_mass_scale, minimum=0.0, strict=True)
     _check_finite_number("tip_resolution_hint", config.tip_resolution_hint, minimum=0.0)
     _check_finite_number("force_reference", config.force_reference)
@@ -546,11 +562,14 @@ def _default_reference(config: ScenarioConfig) -> str:
 def plant_config(time_step: float) -> MultibodyPlantConfig:
     """The scenarios' plant: discrete at `time_step` [s], hydroelastic contact with
     point-contact fallback, solved by SAP (the "lagged" approximation, with
-    Hunt-Crossley dissipation)."""
+    Hunt-Crossley dissipation). Its output ports are live (computed from the
+    state and input at the time they are read): the wrist sensor holds its
+    one-step-old reading in its own numeric state (see WristForceSensor)."""
     return MultibodyPlantConfig(
         time_step=time_step,
         contact_model="hydroelastic_with_fallback",
         discrete_contact_approximation="lagged",
+        use_sampled_output_ports=False,
     )
 
 
@@ -624,6 +643,9 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
             )
         q0 = q0 + offset
 
+    # The start state lives in the diagram's default context, so a plain
+    # Simulator(diagram) runs the scenario.
+    plant.SetDefaultPositions(robot, q0)
     setup = _Setup(config, spec, model, task, q0)
     controller = builder.AddNamedSystem(config.controller, spec.make(setup))
     state_port = plant.get_state_output_port(robot)
@@ -654,7 +676,7 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
         log("desired_pose", path_source.get_output_port_pose())
     else:
         sensor, admittance = _add_force_loop(
-            builder, config, plant, robot, task, controller, path_source, log
+            builder, config, plant, robot, task, q0, controller, path_source, log
         )
 
     actuation = controller.get_output_port_actuation()
@@ -697,10 +719,30 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
     )
 
 
-def _add_force_loop(builder, config, plant, robot, task, controller, path_source, log):
+def admittance_parameters(config: ScenarioConfig, task: TaskSpace, q0) -> tuple[float, float]:
+    """Returns the admittance's (B_c, F_c) of the wall's normal axis (7.48).
+
+    Where `config` leaves them None: B_c is the arm's task-space inertia
+    along the normal at the start pose, Lambda_xx = ((J B^-1 J^T)^-1)_xx, and
+    F_c = max(|f_r|, 1 N) / approach_speed. The first keeps the one-step-old
+    measured force from pumping the contact (module doc of force_control);
+    the second makes the free-space approach speed f_r / F_c the same for
+    every force, and the force loop's rate on the wall k_e / F_c about
+    2 v / d, with d the press depth.
+    """
+    normal_axis = task.axes.index("x")
+    mass = config.admittance_mass or float(task_inertia(task, q0, "task")[normal_axis])
+    damping = config.admittance_damping
+    if damping is None:
+        damping = max(abs(config.force_reference), 1.0) / config.approach_speed
+    return mass, damping
+
+
+def _add_force_loop(builder, config, plant, robot, task, q0, controller, path_source, log):
     """Wires 7.46-7.51: sensor -> admittance -> (parallel composition) -> controller."""
     m = task.num_axes
     normal_axis = task.axes.index("x")
+    mass, damping = admittance_parameters(config, task, q0)
     selection = np.zeros(m, bool)
     selection[normal_axis] = True
     sensor = builder.AddNamedSystem(
@@ -722,7 +764,9 @@ def _add_force_loop(builder, config, plant, robot, task, controller, path_source
     builder.Connect(plant.get_state_output_port(robot), sensor.get_input_port_estimated_state())
     f_r = np.zeros(m)
     f_r[normal_axis] = config.force_reference
-    desired_force = builder.AddNamedSystem("desired_force", ConstantVectorSource(f_r))
+    desired_force = builder.AddNamedSystem(
+        "desired_force", TrajectorySource(force_ramp(f_r, config.force_ramp_time))
+    )
 
     direct = config.controller == "force-direct"
     start_pose = path_source.path.start
@@ -730,8 +774,8 @@ def _add_force_loop(builder, config, plant, robot, task, controller, path_source
         "admittance",
         ForceAdmittance(
             m,
-            mass=np.where(selection, config.admittance_mass, 1.0),
-            damping=np.where(selection, config.admittance_damping, 0.0),
+            mass=np.where(selection, mass, 1.0),
+            damping=np.where(selection, damping, 0.0),
             selection=selection,
             initial_pose=start_pose if direct else np.zeros(m),
             period=0.0 if config.admittance_continuous else config.time_step,
@@ -869,9 +913,6 @@ def simulate(
     context = simulator.get_mutable_context()
     if disable_caching:
         context.DisableCaching()
-    plant_context = scenario.plant.GetMyMutableContextFromRoot(context)
-    scenario.plant.SetPositions(plant_context, scenario.robot_instance, scenario.q0)
-    scenario.plant.SetVelocities(plant_context, scenario.robot_instance, np.zeros(scenario.q0.size))
     if realtime:
         simulator.set_target_realtime_rate(1.0)
     check = _HealthCheck(scenario)

@@ -1,0 +1,397 @@
+"""The closed loop of a scenario, linearized around an operating point.
+
+A scenario's diagram is a discrete system: every state (the plant's [q; v],
+the wrist sensor's held reading, the admittance, a sample-and-hold) advances
+once per control period. `linearize` takes the state the simulation reaches
+at a time T and computes the Jacobian A of the one-period step map
+z(T + P) = Phi(z(T)) over the full numeric state z, by central differences,
+each column advanced by the Simulator itself. ``Linearize`` does not apply
+directly: the laws are Python systems without AutoDiff.
+
+The eigenvalues of A tell the loop's fate near T: the spectral radius (the
+largest |z|) below 1 means the perturbations decay, at or above 1 they
+grow; a real eigenvalue near -1 is period-2 chatter (an oscillation at the
+Nyquist frequency 1 / (2 P)). Beside them stand the chapter's predictions:
+inverse dynamics makes every axis follow e'' + Kd e' + Kp e = 0
+(7.19, 7.40), sampled as z = exp(s P); the admittance (7.48) has the pole
+-F_c / B_c, and pressed on a wall of stiffness k_e, B_c s^2 + F_c s + k_e.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.geometry import HydroelasticContactRepresentation
+from pydrake.systems.analysis import InitializeParams, Simulator
+from pydrake.systems.framework import Context
+
+from drake_control.scenario import Scenario, ScenarioConfig, build_scenario
+
+EPSILON = 1e-5
+"""Relative perturbation of each state for the central differences: large
+enough that SAP's convergence tolerance does not show in the differences (at
+1e-7 it does, in contact), small enough for the linear regime (1e-6 and 1e-5
+agree to 1e-6 in contact)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Mode:
+    """One eigenvalue of the step map and what it means."""
+
+    eigenvalue: complex
+    magnitude: float
+    frequency_hz: float
+    """Oscillation frequency of the equivalent continuous mode [Hz] (the
+    Nyquist frequency for a negative real eigenvalue)."""
+    damping_ratio: float
+    """-Re(s) / |s| of s = log(z) / P; negative for a growing mode."""
+    states: tuple[str, ...]
+    """The states that dominate the eigenvector, largest first."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Prediction:
+    """An eigenvalue that the chapter's equations predict."""
+
+    source: str
+    """What predicts it, e.g. "7.19 axis 2: s^2 + 80 s + 1600"."""
+    eigenvalue: complex
+    """z = exp(s P)."""
+
+
+@dataclasses.dataclass
+class Linearization:
+    """The step map's Jacobian at one operating point and its eigenvalues."""
+
+    time: float
+    """The operating point: the state the simulation reaches at this time [s]."""
+    period: float
+    """The step map's period P [s]: the control period."""
+    A: np.ndarray
+    state_names: list[str]
+    eigenvalues: np.ndarray
+    eigenvectors: np.ndarray
+    predictions: list[Prediction]
+    participation: np.ndarray
+    """|v_i w_i| of each state i in each mode (right and left eigenvectors): a
+    mode's share in each state, whatever the states' units."""
+    contact_stiffness: float | None = None
+    """k_e, the contact's elastic stiffness along the wall's normal [N/m]."""
+    held_states: list[str] = dataclasses.field(default_factory=list)
+    """States the step map holds constant (left out of the eigenvalues)."""
+
+    @property
+    def spectral_radius(self) -> float:
+        return float(np.max(np.abs(self.eigenvalues)))
+
+    def modes(self, count: int | None = None, states_per_mode: int = 2) -> list[Mode]:
+        """Returns the modes, largest |z| first (one per conjugate pair)."""
+        order = np.argsort(-np.abs(self.eigenvalues), kind="stable")
+        modes = []
+        for i in order:
+            z = self.eigenvalues[i]
+            if z.imag < -1e-12:
+                continue  # its conjugate stands for the pair
+            dominant = np.argsort(-self.participation[:, i], kind="stable")[:states_per_mode]
+            frequency, damping = continuous_mode(z, self.period)
+            modes.append(
+                Mode(
+                    eigenvalue=complex(z),
+                    magnitude=float(abs(z)),
+                    frequency_hz=frequency,
+                    damping_ratio=damping,
+                    states=tuple(self.state_names[j] for j in dominant),
+                )
+            )
+        return modes if count is None else modes[:count]
+
+    def nearest(self, z: complex) -> complex:
+        """Returns the computed eigenvalue nearest to `z`."""
+        return complex(self.eigenvalues[np.argmin(np.abs(self.eigenvalues - z))])
+
+
+def continuous_mode(z: complex, period: float) -> tuple[float, float]:
+    """Returns (frequency [Hz], damping ratio) of s = log(z) / P; z = 0 is
+    an infinitely fast decay (0 Hz, damping 1)."""
+    if z == 0:
+        return 0.0, 1.0
+    s = np.log(complex(z)) / period
+    frequency = abs(s.imag) / (2 * math.pi)
+    magnitude = abs(s)
+    return frequency, (-s.real / magnitude if magnitude > 0 else 1.0)
+
+
+class _NumericState:
+    """Reads and writes the full numeric state of a diagram's context, with names."""
+
+    def __init__(self, scenario: Scenario, context: Context):
+        diagram = scenario.diagram
+        self._groups = context.num_discrete_state_groups()
+        self._continuous = context.num_continuous_states()
+        if context.num_abstract_states() and not _only_loggers_are_abstract(scenario, context):
+            raise ValueError(
+                "the closed loop has abstract state beyond the loggers' logs; it cannot "
+                "be linearized over numeric state alone"
+            )
+        names = []
+        for system in diagram.GetSystems():
+            sub = system.GetMyContextFromRoot(context)
+            label = system.get_name()
+            if system is scenario.plant:
+                plant_names = scenario.plant.GetStateNames(add_model_instance_prefix=False)
+                names += [f"plant {name}" for name in plant_names]
+                continue
+            for g in range(sub.num_discrete_state_groups()):
+                size = sub.get_discrete_state(g).size()
+                names += [f"{label}[{g}][{i}]" for i in range(size)]
+            names += [f"{label} xc[{i}]" for i in range(sub.num_continuous_states())]
+        self.names = names
+        if len(names) != self.get(context).size:
+            raise AssertionError("state names do not match the state's size")
+
+    def get(self, context: Context) -> np.ndarray:
+        parts = [context.get_discrete_state(g).CopyToVector() for g in range(self._groups)]
+        if self._continuous:
+            parts.append(context.get_continuous_state_vector().CopyToVector())
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def set(self, context: Context, z: np.ndarray):
+        start = 0
+        for g in range(self._groups):
+            group = context.get_mutable_discrete_state(g)
+            group.SetFromVector(z[start : start + group.size()])
+            start += group.size()
+        if self._continuous:
+            context.SetContinuousState(z[start:])
+
+
+def _only_loggers_are_abstract(scenario: Scenario, context: Context) -> bool:
+    loggers = {id(logger) for logger in scenario.loggers.values()}
+    for system in scenario.diagram.GetSystems():
+        if system.GetMyContextFromRoot(context).num_abstract_states() and id(system) not in loggers:
+            return False
+    return True
+
+
+def control_period(config: ScenarioConfig) -> float:
+    """The period P of a scenario's step map [s]."""
+    return config.control_period or config.time_step
+
+
+def operating_point(scenario: Scenario, at: float) -> Simulator:
+    """Returns a Simulator of `scenario` advanced from its start to time `at`."""
+    simulator = Simulator(scenario.diagram)
+    simulator.Initialize()
+    simulator.AdvanceTo(at)
+    return simulator
+
+
+def linearize(
+    config_or_scenario: ScenarioConfig | Scenario,
+    at: float | None = None,
+    *,
+    epsilon: float = EPSILON,
+) -> Linearization:
+    """Linearizes the closed loop of a scenario at the state it reaches at `at`.
+
+    Args:
+        config_or_scenario: a ScenarioConfig or a built Scenario.
+        at: the operating point [s] (default: the scenario's duration, a
+            settled time for the shipped scenarios), rounded to a whole
+            number of control periods.
+        epsilon: relative perturbation of each state (central differences).
+
+    Returns:
+        The Linearization: the one-period Jacobian, its eigenvalues and
+        modes, the chapter's predicted eigenvalues.
+    """
+    scenario = (
+        config_or_scenario
+        if isinstance(config_or_scenario, Scenario)
+        else build_scenario(config_or_scenario)
+    )
+    config = scenario.config
+    period = control_period(config)
+    at = config.duration if at is None else at
+    if not (math.isfinite(at) and at >= 0):
+        raise ValueError(f"the operating time must be a time >= 0 s, got {at}")
+    at = round(at / period) * period
+
+    simulator = operating_point(scenario, at)
+    base = simulator.get_context().Clone()
+    for logger in scenario.loggers.values():
+        logger.FindMutableLog(base).Clear()
+    state = _NumericState(scenario, base)
+    z0 = state.get(base)
+    context = simulator.get_mutable_context()
+    no_initialization = InitializeParams(suppress_initialization_events=True)
+
+    def step(z: np.ndarray) -> np.ndarray:
+        context.SetTimeStateAndParametersFrom(base)
+        state.set(context, z)
+        simulator.Initialize(no_initialization)
+        simulator.AdvanceTo(at + period)
+        return state.get(context)
+
+    A = np.empty((z0.size, z0.size))
+    for i in range(z0.size):
+        delta = epsilon * max(1.0, abs(z0[i]))
+        plus, minus = z0.copy(), z0.copy()
+        plus[i] += delta
+        minus[i] -= delta
+        A[:, i] = (step(plus) - step(minus)) / (2 * delta)
+    moving = _moving_states(A)
+    eigenvalues, vectors = np.linalg.eig(A[np.ix_(moving, moving)])
+    eigenvectors = np.zeros((z0.size, eigenvalues.size), complex)
+    eigenvectors[moving] = vectors
+    participation = np.zeros(eigenvectors.shape)
+    participation[moving] = np.abs(vectors * np.linalg.inv(vectors).T)
+    stiffness = contact_stiffness(scenario, base) if scenario.sensor is not None else None
+    return Linearization(
+        time=at,
+        period=period,
+        A=A,
+        state_names=state.names,
+        eigenvalues=eigenvalues,
+        eigenvectors=eigenvectors,
+        participation=participation,
+        predictions=predictions(scenario, period, stiffness),
+        contact_stiffness=stiffness,
+        held_states=[state.names[i] for i in range(z0.size) if i not in set(moving)],
+    )
+
+
+def _moving_states(A: np.ndarray, tolerance: float = 1e-9) -> list[int]:
+    """Returns the states that the step map moves: all but those it holds.
+
+    A held state keeps its value whatever the others do (its row of A is a
+    unit row, once the other held states are taken out): a tare, an axis
+    the admittance does not control. Each adds an eigenvalue of exactly 1
+    that says nothing of the loop; the loop's eigenvalues are those of A
+    over the moving states (A is block triangular in that split).
+    """
+    moving = list(range(A.shape[0]))
+    changed = True
+    while changed:
+        changed = False
+        for i in list(moving):
+            row = A[i, moving]
+            own = moving.index(i)
+            others = np.delete(row, own)
+            if abs(row[own] - 1.0) < tolerance and np.all(np.abs(others) < tolerance):
+                moving.remove(i)
+                changed = True
+    return moving
+
+
+def contact_stiffness(scenario: Scenario, context: Context, delta: float = 1e-4) -> float:
+    """Returns k_e = d f / d x [N/m], the hydroelastic contact's elastic
+    stiffness along the wall's normal at the tool tip's position in `context`.
+
+    The elastic normal force is the integral of the pressure over the
+    contact surfaces (SceneGraph's, in polygons); it is differenced over a
+    motion of the tool by +-`delta` along x (joint motion J^+ e_x).
+    """
+    plant, instance, task = scenario.plant, scenario.robot_instance, scenario.task
+    root = context.Clone()
+    plant_context = plant.GetMyMutableContextFromRoot(root)
+    q = plant.GetPositions(plant_context, instance)
+    model_context = task.model.CreateDefaultContext()
+    task.model.SetPositions(model_context, q)
+    direction = np.zeros(task.num_axes)
+    direction[task.axes.index("x")] = 1.0
+    dq = np.linalg.lstsq(task.jacobian(model_context), direction, rcond=None)[0]
+    forces = []
+    for sign in (1.0, -1.0):
+        plant.SetPositions(plant_context, instance, q + sign * delta * dq)
+        forces.append(_elastic_normal_force(plant, plant_context))
+    return float((forces[0] - forces[1]) / (2 * delta))
+
+
+def _elastic_normal_force(plant, plant_context) -> float:
+    """The magnitude of the x component of every hydroelastic contact
+    surface's elastic force, summed [N]."""
+    query = plant.get_geometry_query_input_port().Eval(plant_context)
+    total = 0.0
+    for surface in query.ComputeContactSurfaces(HydroelasticContactRepresentation.kPolygon):
+        mesh, pressure = surface.poly_mesh_W(), surface.poly_e_MN()
+        force = 0.0
+        for f in range(mesh.num_faces()):
+            centroid = mesh.element_centroid(f)
+            force += mesh.area(f) * pressure.EvaluateCartesian(f, centroid) * mesh.face_normal(f)[0]
+        total += abs(force)
+    return total
+
+
+def predictions(scenario: Scenario, period: float, stiffness: float | None) -> list[Prediction]:
+    """The eigenvalues the chapter predicts for `scenario`'s law, z = exp(s P)."""
+    controller = scenario.controller
+    kp, kd = getattr(controller, "kp", None), getattr(controller, "kd", None)
+    out: list[Prediction] = []
+    family = _family(scenario)
+    if family in ("joint-inverse-dynamics", "task-inverse-dynamics", "force"):
+        equation = "7.19" if family == "joint-inverse-dynamics" else "7.40"
+        for axis, (p, d) in enumerate(zip(kp, kd, strict=True)):
+            for s in np.roots([1.0, d, p]):
+                out.append(
+                    Prediction(f"{equation} axis {axis}: s^2 + {d:g} s + {p:g}", np.exp(s * period))
+                )
+    if family == "force":
+        admittance = scenario.admittance
+        normal = scenario.task.axes.index("x")
+        mass = float(admittance.mass[normal])
+        damping = float(admittance.damping[normal])
+        out.append(
+            Prediction(
+                f"7.48 admittance: -F_c/B_c = -{damping / mass:g} 1/s",
+                complex(np.exp(-damping / mass * period)),
+            )
+        )
+        if stiffness is not None and stiffness > 0:
+            for s in np.roots([mass, damping, stiffness]):
+                out.append(
+                    Prediction(
+                        f"7.48 on the wall: {mass:g} s^2 + {damping:g} s + {stiffness:.4g}",
+                        complex(np.exp(s * period)),
+                    )
+                )
+    return out
+
+
+def _family(scenario: Scenario) -> str:
+    if scenario.sensor is not None:
+        return "force"
+    return scenario.config.controller
+
+
+def format_report(linearization: Linearization, modes: int = 8) -> str:
+    """Returns the analysis as text: the operating point, the spectral
+    radius, the dominant modes and the chapter's predictions beside the
+    nearest computed eigenvalues."""
+    lin = linearization
+    lines = [
+        f"operating point: t = {lin.time:.4g} s, step map period {1e3 * lin.period:g} ms, "
+        f"{lin.A.shape[0]} states ({len(lin.held_states)} held constant, left out)",
+        f"spectral radius: {lin.spectral_radius:.6f}",
+    ]
+    if lin.contact_stiffness is not None:
+        lines.append(f"contact stiffness: {lin.contact_stiffness:.4g} N/m")
+    lines.append(f"dominant modes (of {len(lin.modes())}):")
+    lines.append("      |z|   eigenvalue               f [Hz]   damping  states")
+    for mode in lin.modes(modes):
+        z = mode.eigenvalue
+        lines.append(
+            f"  {mode.magnitude:8.6f}   {z.real:+.6f}{z.imag:+.6f}j   {mode.frequency_hz:7.2f}"
+            f"   {mode.damping_ratio:+7.3f}  {', '.join(mode.states)}"
+        )
+    if lin.predictions:
+        lines.append("the chapter's predictions (z = exp(s P)) and the nearest computed:")
+        for prediction in lin.predictions:
+            z, near = prediction.eigenvalue, lin.nearest(prediction.eigenvalue)
+            lines.append(
+                f"  {z.real:+.6f}{z.imag:+.6f}j  computed {near.real:+.6f}{near.imag:+.6f}j"
+                f"  ({prediction.source})"
+            )
+    return "\n".join(lines)
