@@ -33,7 +33,7 @@ EPSILON = 1e-5
 """Relative perturbation of each state for the central differences: large
 enough that SAP's convergence tolerance does not show in the differences (at
 1e-7 it does, in contact), small enough for the linear regime (1e-6 and 1e-5
-agree to 1e-6 in contact)."""
+agree to 1e-5 in contact)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,6 +81,10 @@ class Linearization:
     """k_e, the contact's elastic stiffness along the wall's normal [N/m]."""
     held_states: list[str] = dataclasses.field(default_factory=list)
     """States the step map holds constant (left out of the eigenvalues)."""
+    chatter_amplitude: np.ndarray | None = None
+    """Where the simulation at `time` alternates every period (a period-2
+    orbit), half the difference of its two states; the linearization is
+    then made at the orbit's centre, the loop's (unstable) fixed point."""
 
     @property
     def spectral_radius(self) -> float:
@@ -224,7 +228,6 @@ def linearize(
     for logger in scenario.loggers.values():
         logger.FindMutableLog(base).Clear()
     state = _NumericState(scenario, base)
-    z0 = state.get(base)
     context = simulator.get_mutable_context()
     no_initialization = InitializeParams(suppress_initialization_events=True)
 
@@ -235,19 +238,28 @@ def linearize(
         simulator.AdvanceTo(at + period)
         return state.get(context)
 
-    A = np.empty((z0.size, z0.size))
-    for i in range(z0.size):
-        delta = epsilon * max(1.0, abs(z0[i]))
-        plus, minus = z0.copy(), z0.copy()
-        plus[i] += delta
-        minus[i] -= delta
-        A[:, i] = (step(plus) - step(minus)) / (2 * delta)
+    def jacobian(z: np.ndarray) -> np.ndarray:
+        A = np.empty((z.size, z.size))
+        for i in range(z.size):
+            delta = epsilon * max(1.0, abs(z[i]))
+            plus, minus = z.copy(), z.copy()
+            plus[i] += delta
+            minus[i] -= delta
+            A[:, i] = (step(plus) - step(minus)) / (2 * delta)
+        return A
+
+    z = state.get(base)
+    A = jacobian(z)
+    orbit = _period_two_amplitude(z, step)
+    if orbit is not None:
+        z, A = _fixed_point(z, step(z), step, jacobian, A)
     moving = _moving_states(A)
     eigenvalues, vectors = np.linalg.eig(A[np.ix_(moving, moving)])
-    eigenvectors = np.zeros((z0.size, eigenvalues.size), complex)
+    eigenvectors = np.zeros((z.size, eigenvalues.size), complex)
     eigenvectors[moving] = vectors
     participation = np.zeros(eigenvectors.shape)
-    participation[moving] = np.abs(vectors * np.linalg.inv(vectors).T)
+    participation[moving] = _participation(A[np.ix_(moving, moving)], eigenvalues, vectors)
+    state.set(base, z)
     stiffness = contact_stiffness(scenario, base) if scenario.sensor is not None else None
     return Linearization(
         time=at,
@@ -259,8 +271,54 @@ def linearize(
         participation=participation,
         predictions=predictions(scenario, period, stiffness),
         contact_stiffness=stiffness,
-        held_states=[state.names[i] for i in range(z0.size) if i not in set(moving)],
+        held_states=[state.names[i] for i in range(z.size) if i not in set(moving)],
+        chatter_amplitude=orbit,
     )
+
+
+def _period_two_amplitude(z0: np.ndarray, step) -> np.ndarray | None:
+    """Returns the half-difference of the two states of a period-2 orbit through
+    `z0`, or None if the state does not alternate (a state that returns after
+    two periods much closer than it moves in one)."""
+    z1 = step(z0)
+    z2 = step(z1)
+    moved = np.abs(z1 - z0)
+    if moved.max() < 1e-6 or np.abs(z2 - z0).max() > 0.1 * moved.max():
+        return None
+    return (z1 - z0) / 2
+
+
+def _fixed_point(z0, z1, step, jacobian, A, iterations: int = 4):
+    """Returns the fixed point z = step(z) at the centre of the period-2 orbit
+    through z0 and z1 (Newton's method from its midpoint, over the moving
+    states), and the Jacobian there. The one-period Jacobian at a point of
+    the orbit says nothing of the fixed point's stability; at the centre it
+    does."""
+    z = (z0 + z1) / 2
+    for _ in range(iterations):
+        A = jacobian(z)
+        moving = _moving_states(A)
+        residual = step(z) - z
+        M = A[np.ix_(moving, moving)] - np.eye(len(moving))
+        z[moving] -= np.linalg.lstsq(M, residual[moving], rcond=None)[0]
+    return z, jacobian(z)
+
+
+def _participation(A: np.ndarray, eigenvalues: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """Returns |v_i w_i| / |w . v| per state i and mode: the share of each mode in
+    each state, from its right (v) and left (w) eigenvectors, whatever the
+    states' units. Left eigenvectors come from A^T, paired by eigenvalue (a
+    delay line's defective eigenvalue 0 has no basis of right eigenvectors,
+    so inverting them would not do)."""
+    left_values, left = np.linalg.eig(A.T)
+    out = np.zeros(right.shape)
+    free = list(range(left_values.size))
+    for k, z in enumerate(eigenvalues):
+        j = free.pop(int(np.argmin(np.abs(left_values[free] - z))))
+        w, v = left[:, j], right[:, k]
+        scale = abs(w @ v)
+        out[:, k] = np.abs(w * v) / scale if scale > 1e-12 else np.abs(v) / np.abs(v).sum()
+    return out
 
 
 def _moving_states(A: np.ndarray, tolerance: float = 1e-9) -> list[int]:
@@ -376,6 +434,12 @@ def format_report(linearization: Linearization, modes: int = 8) -> str:
         f"{lin.A.shape[0]} states ({len(lin.held_states)} held constant, left out)",
         f"spectral radius: {lin.spectral_radius:.6f}",
     ]
+    if lin.chatter_amplitude is not None:
+        worst = int(np.argmax(np.abs(lin.chatter_amplitude)))
+        lines.append(
+            f"the simulation alternates every period there ({lin.state_names[worst]} by "
+            f"+-{abs(lin.chatter_amplitude[worst]):.3g}): linearized at the orbit's centre"
+        )
     if lin.contact_stiffness is not None:
         lines.append(f"contact stiffness: {lin.contact_stiffness:.4g} N/m")
     lines.append(f"dominant modes (of {len(lin.modes())}):")

@@ -100,8 +100,9 @@ class WristForceSensor(LeafSystem):
     the delay is numeric state of this system (no algebraic loop, and the
     closed loop's step map is a function of numeric state alone, which
     `drake_control.analysis` linearizes). At initialization the state is set
-    to the reading of the tool at rest in free space, so the output starts
-    at zero.
+    to the reading of the tool at rest in free space (at the plant's default
+    pose in the default context, at the context's pose at initialization),
+    so the output starts at zero.
 
     Options, applied per sensor channel in Jc, in this order: zero-mean
     Gaussian noise (`noise_stddev` per channel, drawn from `seed` and the
@@ -215,8 +216,17 @@ class WristForceSensor(LeafSystem):
             if self.filter_time_constant > 0
             else 1.0
         )
-        # [newest filtered reading, ..., the reading delay_steps periods old], in Jc.
-        self._readings = self.DeclareDiscreteState(6 * (self.delay_steps + 1))
+        # [newest filtered reading, ..., the reading delay_steps periods old], in Jc;
+        # by default the reading at rest at the plant's default pose.
+        q_default = (
+            plant.GetDefaultPositions()
+            if robot_instance is None
+            else plant.GetDefaultPositions(robot_instance)
+        )
+        model.SetPositions(self._model_context, q_default)
+        R_WJc = self._sensor_frame.CalcRotationMatrixInWorld(self._model_context).matrix()
+        rest = self._rest_reading @ (self._weight_W @ R_WJc)
+        self._readings = self.DeclareDiscreteState(np.tile(rest, self.delay_steps + 1))
         self._tare = self.DeclareDiscreteState(7)  # [zero offset at the tip in Jc; 1 once tared]
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._UpdateReading)
         self.DeclareInitializationDiscreteUpdateEvent(self._InitializeReading)

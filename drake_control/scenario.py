@@ -24,11 +24,10 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import (
     TrajectorySource,
     VectorLogSink,
-    ZeroOrderHold,
 )
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_control.controller_base import as_gain
+from drake_control.controller_base import SampleAndHold, as_gain
 from drake_control.force_control import ForceAdmittance, ParallelComposition, WristForceSensor
 from drake_control.gains import joint_gains, task_gains, task_inertia, unit_gains
 from drake_control.joint_control import (
@@ -681,7 +680,7 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
 
     actuation = controller.get_output_port_actuation()
     if config.control_period > 0:
-        hold = builder.AddNamedSystem("dac", ZeroOrderHold(config.control_period, n))
+        hold = builder.AddNamedSystem("dac", SampleAndHold(config.control_period, n))
         builder.Connect(actuation, hold.get_input_port())
         actuation = hold.get_output_port()
     builder.Connect(actuation, plant.get_actuation_input_port(robot))

@@ -119,7 +119,8 @@ def test_force_result_plots_measured_desired_and_true_force(results, tmp_path):
     assert "[N]" in force.get_ylabel()
     np.testing.assert_array_equal(true.get_ydata(), result.force_contact[:, 0])
     np.testing.assert_array_equal(measured.get_ydata(), result.force_measured[:, 0])
-    np.testing.assert_array_equal(desired.get_ydata(), np.full(result.t.size, 10.0))
+    np.testing.assert_array_equal(desired.get_ydata(), result.force_desired[:, 0])
+    assert desired.get_ydata()[-1] == 10.0  # after the ramp
     # What the plot shows at the end: the true force within 5 % of the 10 N reference.
     assert true.get_ydata()[-1] == pytest.approx(10.0, rel=0.05)
     tangent = panels["Tangential tracking error (pose trajectory x_d)"]

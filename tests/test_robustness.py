@@ -129,7 +129,7 @@ def _lag(result):
 
 
 def test_sensor_delay_is_configurable():
-    base = dict(robot="planar2", duration=1.5)
+    base = dict(robot="planar2", duration=2.5)  # in contact from 1.1 s
     plain = simulate(load_scenario("force-direct", **base))
     delayed = simulate(load_scenario("force-direct", sensor_delay_steps=3, **base))
     assert _lag(delayed) - _lag(plain) == 3
