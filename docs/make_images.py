@@ -5,10 +5,12 @@
   playback page rendered by headless Chromium at the end of the recording.
 * ``compare_joint.png``: the four joint-space laws on arm6
   (`drake_control.plotting.plot_comparison`).
+* ``force_stability.png``: force-direct at 25 N with the old and the default
+  admittance (`drake_control.plotting.plot_force_ripple`).
 
 Usage (from the repository root; Chromium: ``apt-get install chromium``)::
 
-    .venv/bin/python docs/make_images.py [arm_at_wall] [compare_joint]
+    .venv/bin/python docs/make_images.py [arm_at_wall] [compare_joint] [force_stability]
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from pathlib import Path
 from drake_control import build_scenario, load_scenario, simulate
 from drake_control.cli import SECTIONS
 from drake_control.playback import CHROMIUM_FLAGS
-from drake_control.plotting import plot_comparison
+from drake_control.plotting import plot_comparison, plot_force_ripple
 
 DOCS = Path(__file__).resolve().parent
 
@@ -92,7 +94,34 @@ def compare_joint(out: Path = DOCS / "compare_joint.png"):
     print(f"wrote {out}")
 
 
-IMAGES = {"arm_at_wall": arm_at_wall, "compare_joint": compare_joint}
+def force_stability(out: Path = DOCS / "force_stability.png"):
+    """force-direct on arm6 at 25 N for 3 s: the old admittance (B_c = 2 kg,
+    F_c = 300 N s/m) against the default design (B_c = Lambda_xx, F_c = f_r / v)."""
+    runs = {
+        "B_c = 2 kg (before)": dict(admittance_mass=2.0, admittance_damping=300.0),
+        "B_c = Lambda_xx (default)": {},
+    }
+    results = {
+        label: simulate(load_scenario("force-direct", force_reference=25.0, duration=3.0, **kw))
+        for label, kw in runs.items()
+    }
+    for label, result in results.items():
+        m = result.metrics
+        print(
+            f"{label}: mean {m['steady_contact_force_N']:.3f} N, std {m['force_ripple_std_N']:.4f}"
+            f" N, torque chatter {m['actuation_chatter_Nm']:.3g} N m"
+        )
+    plot_force_ripple(
+        results, out, title="force-direct on arm6, 25 N: the same mean, not the same loop"
+    )
+    print(f"wrote {out}")
+
+
+IMAGES = {
+    "arm_at_wall": arm_at_wall,
+    "compare_joint": compare_joint,
+    "force_stability": force_stability,
+}
 
 
 def main(argv=None):

@@ -65,25 +65,35 @@ def _make_parser() -> argparse.ArgumentParser:
     commands.add_parser("list", help="list the scenarios")
 
     run = commands.add_parser("run", help="simulate one scenario")
-    run.add_argument("name", metavar="NAME", help="a scenario (see 'drake-control list')")
+    run.add_argument(
+        "name", metavar="NAME", nargs="?", help="a scenario (see 'drake-control list')"
+    )
     _add_common(run)
     run.add_argument("--no-meshcat", action="store_true", help="do not start MeshCat")
     run.add_argument("--html", metavar="FILE", help="write a self-contained MeshCat playback page")
     run.add_argument("--plot", metavar="FILE", help="write a PNG of the signals")
     run.add_argument("--csv", metavar="FILE", help="write the signals as CSV (time first)")
     run.add_argument("--realtime", action="store_true", help="run at wall-clock speed")
-    run.add_argument("--config", metavar="YAML", help="a ScenarioConfig YAML file (NAME ignored)")
+    run.add_argument(
+        "--config",
+        metavar="YAML",
+        help="a ScenarioConfig YAML file (then NAME, optional, is not used)",
+    )
 
     analyze = commands.add_parser(
         "analyze", help="linearize a scenario's closed loop: eigenvalues, spectral radius"
     )
-    analyze.add_argument("name", metavar="NAME", help="a scenario (see 'drake-control list')")
+    analyze.add_argument(
+        "name", metavar="NAME", nargs="?", help="a scenario (see 'drake-control list')"
+    )
     _add_common(analyze)
     analyze.add_argument(
         "--at", metavar="T", type=float, help="operating point [s] (default: the duration)"
     )
     analyze.add_argument("--plot", metavar="FILE", help="write a PNG of the poles")
-    analyze.add_argument("--config", metavar="YAML", help="a ScenarioConfig YAML file")
+    analyze.add_argument(
+        "--config", metavar="YAML", help="a ScenarioConfig YAML file, instead of NAME"
+    )
 
     compare = commands.add_parser("compare", help="run the laws of one section side by side")
     compare.add_argument("section", metavar="SECTION", help=f"one of: {', '.join(SECTIONS)}")
@@ -176,6 +186,11 @@ def _config(args):
         config = scenarios.load_scenario_file(args.config)
         config = dataclasses.replace(config, **_overrides(args))
         return scenarios.validate(config)
+    if not args.name:
+        raise UsageError(
+            f"give a scenario NAME (one of: {', '.join(scenarios.scenario_names())}) "
+            "or --config FILE"
+        )
     return scenarios.load_scenario(args.name, **_overrides(args))
 
 

@@ -303,3 +303,43 @@ def plot_poles(linearization, filename: str | Path | None = None, title: str = "
     near_one.set_title(f"near z = 1 (period P = {1e3 * lin.period:g} ms)")
     figure.suptitle(title or "Closed-loop poles")
     return _save(figure, filename)
+
+
+def plot_force_ripple(
+    results: Mapping[str, Result],
+    filename: str | Path | None = None,
+    zoom: float = 0.02,
+    title: str = "",
+) -> Figure:
+    """Compares force runs by what a mean hides: the contact force over the run
+    and, over the last `zoom` seconds, the force and the torque of each run's
+    most chattering joint, sample by sample.
+
+    Args:
+        results: force-scenario Results by label.
+        filename: where to write the PNG; None: only return the figure.
+        zoom: length [s] of the close-up at the end of the runs.
+        title: the figure's title.
+    """
+    if not results:
+        raise ValueError("plot_force_ripple needs at least one result")
+    figure = Figure(figsize=(_WIDTH, 3 * _PANEL_HEIGHT + 0.6), layout="constrained")
+    whole, close, torque = figure.subplots(3, 1)
+    for name, r in results.items():
+        (line,) = whole.plot(r.t, r.force_contact[:, 0], label=name, lw=0.8)
+        end = r.t >= r.t[-1] - zoom
+        close.plot(r.t[end], r.force_contact[end, 0], ".-", color=line.get_color(), label=name)
+        joint = int(r.metrics.get("chatter_joint", 0))
+        torque.plot(r.t[end], r.actuation[end, joint], ".-", color=line.get_color())
+    _finish(whole, "force on wall, x [N]", "Contact force along the wall normal")
+    _finish(
+        close, "force on wall, x [N]", f"The last {1e3 * zoom:g} ms, every sample", legend=False
+    )
+    joints = ", ".join(
+        f"{name}: joint {int(r.metrics.get('chatter_joint', 0)) + 1}" for name, r in results.items()
+    )
+    _finish(torque, "torque [N m]", f"The most chattering joint's torque ({joints})", legend=False)
+    whole.set_xlabel("time t [s]")
+    torque.set_xlabel("time t [s]")
+    figure.suptitle(title or "Contact force and torque, sample by sample")
+    return _save(figure, filename)

@@ -225,10 +225,12 @@ def alternation(signal: np.ndarray) -> np.ndarray:
 def dominant_frequency(signal: np.ndarray, period: float) -> float:
     """Returns the frequency [Hz] of the largest spectral peak of the second
     difference of the 1-D `signal` sampled every `period` (the chatter's)."""
-    if signal.size < 3:
+    if signal.size < 4:
         return 0.0
-    spectrum = np.abs(np.fft.rfft(np.diff(signal, n=2)))
-    return float(np.fft.rfftfreq(signal.size - 2, period)[np.argmax(spectrum)])
+    change = np.diff(signal, n=2)
+    change = change[change.size % 2 :]  # an even count: the Nyquist frequency is a bin
+    spectrum = np.abs(np.fft.rfft(change))
+    return float(np.fft.rfftfreq(change.size, period)[np.argmax(spectrum)])
 
 
 def actuation_metrics(actuation: np.ndarray, period: float) -> dict[str, float]:
@@ -284,11 +286,11 @@ def compute_metrics(result: Result, scenario) -> dict[str, float]:
     metrics.update(actuation_metrics(result.actuation[steady][::stride], stride * config.time_step))
 
     if scenario.sensor is not None:
-        metrics.update(_force_metrics(result, scenario))
+        metrics.update(_force_metrics(result, scenario, stride))
     return metrics
 
 
-def _force_metrics(result: Result, scenario) -> dict[str, float]:
+def _force_metrics(result: Result, scenario, stride: int) -> dict[str, float]:
     config, task = scenario.config, scenario.task
     normal = task.axes.index("x")
     steady = result.t >= result.t[-1] - STEADY_WINDOW
@@ -300,7 +302,7 @@ def _force_metrics(result: Result, scenario) -> dict[str, float]:
         "steady_contact_force_N": mean_contact,
         "force_ripple_std_N": float(np.std(contact[steady])),
         "force_ripple_p2p_N": float(np.ptp(contact[steady])),
-        "force_chatter_N": float(alternation(contact[steady, None])[0]),
+        "force_chatter_N": float(alternation(contact[steady][::stride, None])[0]),
         "steady_measured_force_N": float(np.mean(result.force_measured[steady, normal])),
         "steady_force_error_N": mean_contact - reference,
         "max_contact_force_N": float(np.linalg.norm(result.force_contact, axis=1).max()),

@@ -15,6 +15,7 @@ def test_run_each_scenario_without_meshcat(name, capsys):
     assert main(["run", name, "--no-meshcat", "--duration", "0.2", "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "rms_joint_error_rad" in out and "max_abs_actuation" in out
+    assert "actuation_chatter_Nm" in out and "chatter_frequency_Hz" in out
 
 
 def test_list_names_every_scenario(capsys):
@@ -69,3 +70,32 @@ def test_unreached_force_is_reported(capsys):
     captured = capsys.readouterr()
     assert re.search(r"^force_reached +0$", captured.out, re.MULTILINE)
     assert "the force reference of 10 N was not reached" in captured.err
+
+
+def test_analyze_prints_the_spectral_radius_and_plots_the_poles(tmp_path, capsys):
+    plot = tmp_path / "poles.png"
+    argv = ["analyze", "force-direct", "--robot", "planar2", "--duration", "2.5"]
+    assert main([*argv, "--plot", str(plot)]) == 0
+    out = capsys.readouterr().out
+    radius = float(re.search(r"^spectral radius: ([0-9.]+)$", out, re.MULTILINE).group(1))
+    assert 0.99 < radius < 1.0, out
+    assert "7.48 on the wall" in out and "7.40 axis" in out
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_analyze_refuses_an_operating_time_outside_the_run(capsys):
+    assert main(["analyze", "joint-pd", "--duration", "1", "--at", "2"]) == 2
+    assert "--at" in capsys.readouterr().err
+
+
+def test_a_chattering_run_is_reported_with_its_frequency(tmp_path, capsys):
+    config = tmp_path / "light.yaml"
+    config.write_text(
+        "controller: force-direct\nreference: press\nduration: 1.5\nforce_reference: 25.0\n"
+        "admittance_mass: 2.0\nadmittance_damping: 300.0\n"
+    )
+    assert main(["run", "--config", str(config), "--no-meshcat", "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert re.search(r"warning: the actuation chatters: joint \d alternates by .* 500 Hz", err)
+    assert main(["run", "force-direct", "--no-meshcat", "--quiet", "--duration", "1.5"]) == 0
+    assert "chatters" not in capsys.readouterr().err

@@ -19,6 +19,7 @@ from drake_control import (
     load_scenario,
     simulate,
 )
+from drake_control.results import CHATTER_TOLERANCE
 
 STEADY = 0.5  # [s] averaging window at the end of a run
 
@@ -45,17 +46,27 @@ def force_runs(scenario_run):
     return run
 
 
+def _assert_no_chatter(result, what: str):
+    """The steady window's ripple and torque chatter (a mean is not a steady state)."""
+    reference = result.metrics["force_reference_N"]
+    ripple, chatter = result.metrics["force_ripple_std_N"], result.metrics["actuation_chatter_Nm"]
+    assert ripple < max(0.005 * reference, 0.02), f"{what}: force std {ripple:.4f} N"
+    assert chatter < CHATTER_TOLERANCE, f"{what}: torque alternation {chatter:.3g} N m"
+
+
 @pytest.mark.parametrize("wall_name", list(WALLS))
 def test_steady_contact_force_within_2_percent(robot, wall_name, force_runs):
     result = force_runs(robot, wall_name)
     force = _steady(result)
     assert abs(force - 10.0) < 0.2, f"{wall_name}: steady contact force {force:.3f} N, wanted 10 N"
+    _assert_no_chatter(result, wall_name)
 
 
 def test_a_second_force_level(robot, force_runs):
     result = force_runs(robot, "nominal wall", force_reference=25.0)
     force = _steady(result)
     assert abs(force - 25.0) < 0.5, f"steady contact force {force:.3f} N, wanted 25 N"
+    _assert_no_chatter(result, "25 N")
 
 
 def test_position_control_cannot_hold_the_force_where_force_control_does(robot, force_runs):
@@ -87,6 +98,7 @@ def test_position_control_cannot_hold_the_force_where_force_control_does(robot, 
     assert max(position_forces) - min(position_forces) > 20.0, table
     for wall_name, (_, force) in forces.items():
         assert abs(force - 10.0) < 0.2, f"{wall_name}: {table}"
+        _assert_no_chatter(force_runs(robot, wall_name), wall_name)
 
 
 def test_wrist_sensor_matches_ground_truth_and_reads_positive_when_pushing(robot, force_runs):
@@ -114,6 +126,7 @@ def test_parallel_composition_slides_while_pressing(robot):
     assert np.abs(force - 10.0).max() < 1.0, (
         f"force while sliding {force.min():.2f}..{force.max():.2f} N"
     )
+    _assert_no_chatter(result, "sliding")
 
 
 def test_direct_force_control_does_not_follow_the_tangential_trajectory(robot):
@@ -122,6 +135,7 @@ def test_direct_force_control_does_not_follow_the_tangential_trajectory(robot):
     error_mm = result.metrics["max_tangential_error_mm"]
     assert error_mm > 50.0, f"direct force control followed the slide to {error_mm:.1f} mm"
     assert abs(_steady(result) - 10.0) < 0.2
+    _assert_no_chatter(result, "direct force control on the slide reference")
 
 
 # -- The admittance and the composition on their own ---------------------------------

@@ -1,0 +1,161 @@
+"""The closed loop linearized: its eigenvalues against the chapter and against simulation.
+
+The step map's Jacobian comes from central differences advanced by the
+Simulator (drake_control.analysis); these tests check it three ways: against
+the chapter's error dynamics in free space (7.19, 7.40), against what the
+simulation does with a small perturbation, and on a loop that chatters.
+"""
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import InitializeParams, Simulator
+
+from drake_control import WallConfig, build_scenario, load_scenario, simulate
+from drake_control.analysis import (
+    _elastic_normal_force,
+    _NumericState,
+    format_report,
+    linearize,
+    operating_point,
+)
+from drake_control.results import CHATTER_TOLERANCE
+
+OLD_DEFAULT = dict(admittance_mass=2.0, admittance_damping=300.0)
+"""The force loop's admittance before the stability work: B_c = 2 kg, F_c = 300 N s/m."""
+
+
+def _match(computed: np.ndarray, predicted: np.ndarray) -> np.ndarray:
+    """Relative distance |z_c - z_p| / |z_p| of each prediction to a distinct
+    computed eigenvalue (greedy, in the order of the predictions)."""
+    free = list(range(computed.size))
+    out = []
+    for z in predicted:
+        j = min(free, key=lambda k: abs(computed[k] - z))
+        free.remove(j)
+        out.append(abs(computed[j] - z) / max(abs(z), 1e-12))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("controller", ["joint-inverse-dynamics", "task-inverse-dynamics"])
+def test_free_space_eigenvalues_are_the_chapters_error_dynamics(robot, controller):
+    """In free space with the exact model, every eigenvalue of the loop is one of
+    z = exp(s P), s a root of s^2 + Kd s + Kp per axis (7.19, 7.40), to 1 %."""
+    lin = linearize(load_scenario(controller, robot=robot, reference="hold", duration=0.5))
+    predicted = np.array([p.eigenvalue for p in lin.predictions])
+    n = build_scenario(load_scenario(controller, robot=robot)).q0.size
+    assert predicted.size == 2 * n and lin.eigenvalues.size == 2 * n, format_report(lin)
+    distance = _match(lin.eigenvalues, predicted)
+    assert distance.max() < 0.01, f"{distance.max():.2%}\n{format_report(lin)}"
+    assert 0.95 < lin.spectral_radius < 1.0
+
+
+def test_a_stable_force_loop_at_1_khz_has_a_radius_just_below_one(robot):
+    lin = linearize(load_scenario("force-direct", robot=robot, duration=2.5))
+    assert 0.99 < lin.spectral_radius < 1.0, format_report(lin)
+    assert lin.chatter_amplitude is None
+    # No mode near -1: the period-2 family is far inside the circle.
+    negative = lin.eigenvalues[lin.eigenvalues.real < 0]
+    assert np.abs(negative).max(initial=0.0) < 0.5, format_report(lin)
+
+
+def test_on_a_frictionless_wall_the_force_loop_is_the_admittance_on_the_wall(robot):
+    """The dominant root of B_c s^2 + F_c s + k_e (7.48 with f = k_e x, k_e the
+    contact's stiffness) is among the computed eigenvalues, to 0.5 %. The
+    chapter's picture assumes x = x_c, which holds for the roots slower than
+    the inverse-dynamics loop (planar2's other root, -180 1/s, is not); with
+    friction the sticking tip couples the axes and adds slower modes."""
+    wall = WallConfig(friction=0.0)
+    lin = linearize(load_scenario("force-direct", robot=robot, duration=2.5, wall=wall))
+    on_wall = np.array([p.eigenvalue for p in lin.predictions if "on the wall" in p.source])
+    assert on_wall.size == 2
+    dominant = on_wall[np.abs(on_wall) > np.abs(on_wall).max() - 1e-9]
+    assert _match(lin.eigenvalues, dominant).max() < 0.005, format_report(lin)
+
+
+def test_the_old_admittance_chatters_and_the_analysis_says_so():
+    """B_c = 2 kg on arm6 (task inertia 15 kg along x) at 25 N: the simulation
+    alternates every step, the analysis finds the period-2 orbit, linearizes
+    at its centre and reports an eigenvalue beyond -1; the default design
+    (B_c = Lambda_xx) neither chatters nor has one."""
+    config = load_scenario("force-direct", force_reference=25.0, duration=2.0, **OLD_DEFAULT)
+    result = simulate(config)
+    assert result.metrics["actuation_chatter_Nm"] > 100 * CHATTER_TOLERANCE
+    assert result.metrics["chatter_frequency_Hz"] == pytest.approx(500.0, abs=5.0)
+    assert result.metrics["force_ripple_std_N"] > 1.0  # while the mean is right:
+    assert result.metrics["steady_contact_force_N"] == pytest.approx(25.0, abs=0.05)
+    lin = linearize(config)
+    assert lin.chatter_amplitude is not None
+    assert lin.spectral_radius >= 1.0
+    dominant = lin.modes(1)[0].eigenvalue
+    assert dominant.real < -1.0 and abs(dominant.imag) < 1e-6, format_report(lin)
+
+    design = load_scenario("force-direct", force_reference=25.0, duration=2.0)
+    assert simulate(design).metrics["actuation_chatter_Nm"] < CHATTER_TOLERANCE
+    assert linearize(design).spectral_radius < 1.0
+
+
+def test_the_linearization_predicts_a_perturbed_simulation():
+    """A small perturbation along the slowest mode, simulated 200 periods,
+    follows A^k (to 5 % of its size)."""
+    scenario = build_scenario(load_scenario("force-direct", robot="planar2", duration=2.5))
+    lin = linearize(scenario)
+    simulator = operating_point(scenario, lin.time)
+    base = simulator.get_context().Clone()
+    context = simulator.get_mutable_context()
+    state = _NumericState(scenario, base)
+    z0 = state.get(base)
+    mode = np.argmax(np.abs(lin.eigenvalues))
+    direction = lin.eigenvectors[:, mode].real
+    direction /= np.abs(direction).max()
+
+    def run(z, steps=200):
+        context.SetTimeStateAndParametersFrom(base)
+        state.set(context, z)
+        simulator.Initialize(InitializeParams(suppress_initialization_events=True))
+        simulator.AdvanceTo(lin.time + steps * lin.period)
+        return state.get(context)
+
+    size = 1e-4
+    simulated = (run(z0 + size * direction) - run(z0)) / size
+    predicted = np.linalg.matrix_power(lin.A, 200) @ direction
+    assert np.abs(simulated - predicted).max() < 0.05 * np.abs(predicted).max()
+
+
+def test_the_unperturbed_step_map_continues_the_simulation_exactly():
+    scenario = build_scenario(load_scenario("force-parallel", robot="planar2", duration=2.0))
+    simulator = operating_point(scenario, 2.0)
+    context = simulator.get_mutable_context()
+    state = _NumericState(scenario, context)
+    restarted = context.Clone()
+    simulator.AdvanceTo(2.003)
+    again = Simulator(scenario.diagram, restarted)
+    again.Initialize(InitializeParams(suppress_initialization_events=True))
+    again.AdvanceTo(2.003)
+    np.testing.assert_array_equal(state.get(restarted), state.get(context))
+
+
+def test_the_difference_step_does_not_matter(robot):
+    """1e-5 (the default) and 1e-6 give the same eigenvalues in contact: the
+    solver's tolerance does not show in the differences."""
+    scenario = build_scenario(load_scenario("force-direct", robot=robot, duration=2.5))
+    coarse = linearize(scenario, epsilon=1e-5)
+    fine = linearize(scenario, epsilon=1e-6)
+    distance = _match(fine.eigenvalues, coarse.eigenvalues) * np.abs(coarse.eigenvalues)
+    assert distance.max() < 1e-4
+
+
+def test_the_contact_stiffness_integrates_the_steady_force(robot):
+    """The elastic force that contact_stiffness differentiates is the steady
+    contact force (the Hunt-Crossley term vanishes at rest), to 1 %, on a
+    frictionless wall (a sticking tip's friction has an x part on tilted faces)."""
+    config = load_scenario("force-direct", robot=robot, duration=2.5, wall=WallConfig(friction=0.0))
+    scenario = build_scenario(config)
+    context = operating_point(scenario, 2.5).get_context()
+    plant_context = scenario.plant.GetMyContextFromRoot(context)
+    assert _elastic_normal_force(scenario.plant, plant_context) == pytest.approx(10.0, rel=0.01)
+    assert linearize(scenario).contact_stiffness > 1e3
+
+
+def test_bad_operating_times_are_refused():
+    with pytest.raises(ValueError, match="operating time"):
+        linearize(load_scenario("joint-pd", robot="planar2"), at=-1.0)
