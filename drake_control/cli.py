@@ -247,10 +247,11 @@ def _run(args) -> int:
         html.write_text(meshcat.StaticHtml())
         print(f"wrote {html}")
     if csv is not None:
-        from drake_control.export import write_csv
+        from drake_control.export import metrics_path, write_csv, write_metrics_csv
 
         write_csv(result, csv)
-        print(f"wrote {csv}")
+        write_metrics_csv(result, metrics_path(csv))
+        print(f"wrote {csv} (signals) and {metrics_path(csv)} (metrics)")
     if plot is not None:
         from drake_control.plotting import plot_result
 

@@ -39,6 +39,19 @@ def write_csv(result: Result, filename: str | Path):
     np.savetxt(filename, table, delimiter=",", header=",".join(names), comments="", fmt="%.9g")
 
 
+def metrics_path(filename: str | Path) -> Path:
+    """Where `write_csv` puts the metrics beside the signals: ``run.csv`` ->
+    ``run.metrics.csv``."""
+    path = Path(filename)
+    return path.with_name(f"{path.stem}.metrics{path.suffix or '.csv'}")
+
+
+def write_metrics_csv(result: Result, filename: str | Path):
+    """Writes the metrics of `result` as rows ``metric,value``."""
+    lines = ["metric,value", *(f"{k},{v:.9g}" for k, v in result.metrics.items())]
+    Path(filename).write_text("\n".join(lines) + "\n")
+
+
 _COLUMNS = (
     ("rms_joint_error_rad", "rms q~ [rad]", "{:.4f}"),
     ("max_joint_error_rad", "max q~ [rad]", "{:.4f}"),

@@ -23,7 +23,8 @@ contact:
   ``-rho (Lambda_xx / B_c - 1)``: past -1 the force alternates every step
   (an eigenvalue beyond -1, period-2 chatter at 1 / (2T)). The geared arm6
   has Lambda_xx = 15 kg along x: the old virtual mass B_c = 2 kg gave
-  -0.22 x 6.4 = -1.4 (the whole loop's eigenvalue -1.05 at 10 N); the
+  -0.22 x 6.4 = -1.4 (the whole loop's eigenvalue -1.02 at 10 N, -2.17 at
+  25 N, at the centre of the orbit the simulation settles on); the
   planar arm (Lambda_xx = 1.6 kg < 2) did not chatter. rho grows with the
   press (the hydroelastic stiffness grows with depth, sticking holds
   harder), which is why 25 N chattered first; a 5 ms low-pass hid it by
@@ -47,6 +48,13 @@ on arm6 at 10 N on the nominal wall the loop is 14.7 s^2 + 333 s + 8456
 overdamped dominant pole at 31 rad/s (4.9 Hz); the free-space admittance
 pole F_c / B_c drops from 150 to 23 1/s, so the approach reaches its speed
 in about 45 ms instead of 7 ms.
+
+The start: the scenarios used to begin with the full force error in free
+space, so the admittance started at x''_c = f_r / B_c (5 m/s^2) and inverse
+dynamics jumped the torques by +11 / -22 N m in the first step, while the
+sensor read the tool's inertia m a (1.5 N) as force. Now the force reference
+rises from zero over 0.3 s (minimum jerk) and the sensor starts from the
+reading of the tool at rest: the run starts in equilibrium.
 
 Timing: a discrete plant's sampled output ports (Drake's default) are
 updated by an unrestricted update that runs before the discrete updates

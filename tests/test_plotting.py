@@ -193,6 +193,13 @@ def test_cli_run_writes_plot_csv_and_self_contained_html(tmp_path, capsys):
     written = np.loadtxt(csv, delimiter=",", skiprows=1)
     assert written.shape == (result.t.size, len(names))
     np.testing.assert_allclose(written, table, rtol=1e-8, atol=1e-12)
+    # Beside it, the run's metrics (the same deterministic run), one row each.
+    metrics = dict(
+        line.split(",") for line in (tmp_path / "run.metrics.csv").read_text().splitlines()[1:]
+    )
+    assert set(metrics) == set(result.metrics)
+    for key in ("rms_joint_error_rad", "actuation_chatter_Nm", "max_abs_actuation"):
+        assert float(metrics[key]) == pytest.approx(result.metrics[key], rel=1e-8, abs=1e-15)
 
     # The HTML: no script, stylesheet or image from the network, and it
     # carries the recording (MeshCat's set_animation command, base64 msgpack)
