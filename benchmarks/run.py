@@ -101,19 +101,16 @@ from drake_control import (
     make_controller_model,
     simulate,
 )
-from drake_control import scenario as scenario_module
-from drake_control.cli import SECTIONS as CLI_SECTIONS
+from drake_control import simulation as simulation_module
+from drake_control.config import SCENARIOS
+from drake_control.config import SECTIONS as CLI_SECTIONS
 from drake_control.gains import joint_gains, unit_gains
-from drake_control.scenario import (
-    CONTROLLERS,
-    ROBOT_SETUPS,
-    joint_waypoint_trajectory,
-    plant_config,
-)
+from drake_control.robot_setups import ROBOT_SETUPS, joint_waypoint_trajectory
+from drake_control.scenario import plant_config
 
 ROBOT = "arm6"
 TIME_STEP = 1e-3
-JOINT_NATURAL_FREQUENCY = CONTROLLERS["joint-pd"].natural_frequency
+JOINT_NATURAL_FREQUENCY = SCENARIOS["joint-pd"].natural_frequency
 """[rad/s], the joint scenarios' default."""
 TASK_SCENARIOS = CLI_SECTIONS["task"]
 FORCE_SCENARIOS = CLI_SECTIONS["force"]
@@ -233,7 +230,7 @@ def fast_simulate(scenario, progress=None, progress_interval: float = 1.0):
 
     cpu = time.process_time()
     start = time.perf_counter()
-    with mock.patch.object(scenario_module, "make_result", skip_result):
+    with mock.patch.object(simulation_module, "make_result", skip_result):
         simulate(scenario, progress=progress, progress_interval=progress_interval)
     wall = captured.get("wall_time", time.perf_counter() - start)
     return wall, time.process_time() - cpu

@@ -23,7 +23,7 @@ import tempfile
 from pathlib import Path
 
 from drake_control import build_scenario, load_scenario, simulate
-from drake_control.cli import SECTIONS
+from drake_control.config import SECTIONS
 from drake_control.playback import CHROMIUM_FLAGS
 from drake_control.plotting import plot_comparison, plot_force_ripple
 

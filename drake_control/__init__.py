@@ -5,7 +5,15 @@ Joint space (7.1), task space (7.2) and contact-force control (7.3), each law a
 wire them to a discrete MultibodyPlant whose arm touches a compliant wall.
 """
 
-from drake_control.force_control import ForceAdmittance, ParallelComposition, WristForceSensor
+from drake_control.config import (
+    SCENARIOS,
+    ScenarioConfig,
+    load_scenario,
+    load_scenario_file,
+    scenario_names,
+)
+from drake_control.errors import InputError, SimulationDiverged
+from drake_control.force_control import ForceAdmittance, ParallelComposition
 from drake_control.gains import joint_gains, task_gains, task_inertia, unit_gains
 from drake_control.joint_control import (
     JointInverseDynamicsController,
@@ -30,27 +38,22 @@ from drake_control.references import (
     joint_trajectory,
 )
 from drake_control.results import Result
-from drake_control.scenario import (
-    Scenario,
-    ScenarioConfig,
-    SimulationDiverged,
-    build_scenario,
-    load_scenario,
-    load_scenario_file,
-    scenario_names,
-    simulate,
-)
+from drake_control.scenario import Scenario, build_scenario
+from drake_control.simulation import simulate
 from drake_control.task_control import (
     InverseJacobianController,
     TaskInverseDynamicsController,
     TaskPdGravityController,
     TransposedJacobianController,
 )
+from drake_control.wrist_sensor import WristForceSensor
 
 __all__ = [
     "AXES",
     "ROBOTS",
+    "SCENARIOS",
     "AngleSingularityError",
+    "InputError",
     "Circle",
     "ForceAdmittance",
     "Hold",

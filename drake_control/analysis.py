@@ -23,11 +23,13 @@ import dataclasses
 import math
 
 import numpy as np
-from pydrake.geometry import HydroelasticContactRepresentation
 from pydrake.systems.analysis import InitializeParams, Simulator
 from pydrake.systems.framework import Context
 
-from drake_control.scenario import Scenario, ScenarioConfig, build_scenario
+from drake_control.config import ScenarioConfig
+from drake_control.errors import InputError
+from drake_control.predictions import Prediction, contact_stiffness, predictions
+from drake_control.scenario import Scenario, build_scenario
 
 EPSILON = 1e-5
 """Relative perturbation of each state for the central differences: large
@@ -49,16 +51,6 @@ class Mode:
     """-Re(s) / |s| of s = log(z) / P; negative for a growing mode."""
     states: tuple[str, ...]
     """The states that dominate the eigenvector, largest first."""
-
-
-@dataclasses.dataclass(frozen=True)
-class Prediction:
-    """An eigenvalue that the chapter's equations predict."""
-
-    source: str
-    """What predicts it, e.g. "7.19 axis 2: s^2 + 80 s + 1600"."""
-    eigenvalue: complex
-    """z = exp(s P)."""
 
 
 @dataclasses.dataclass
@@ -135,7 +127,7 @@ class _NumericState:
         self._groups = context.num_discrete_state_groups()
         self._continuous = context.num_continuous_states()
         if context.num_abstract_states() and not _only_loggers_are_abstract(scenario, context):
-            raise ValueError(
+            raise InputError(
                 "the closed loop has abstract state beyond the loggers' logs; it cannot "
                 "be linearized over numeric state alone"
             )
@@ -220,7 +212,7 @@ def linearize(
     period = control_period(config)
     at = config.duration if at is None else at
     if not (math.isfinite(at) and at >= 0):
-        raise ValueError(f"the operating time must be a time >= 0 s, got {at}")
+        raise InputError(f"the operating time must be a time >= 0 s, got {at}")
     at = round(at / period) * period
 
     simulator = operating_point(scenario, at)
@@ -342,86 +334,6 @@ def _moving_states(A: np.ndarray, tolerance: float = 1e-9) -> list[int]:
                 moving.remove(i)
                 changed = True
     return moving
-
-
-def contact_stiffness(scenario: Scenario, context: Context, delta: float = 1e-4) -> float:
-    """Returns k_e = d f / d x [N/m], the hydroelastic contact's elastic
-    stiffness along the wall's normal at the tool tip's position in `context`.
-
-    The elastic normal force is the integral of the pressure over the
-    contact surfaces (SceneGraph's, in polygons); it is differenced over a
-    motion of the tool by +-`delta` along x (joint motion J^+ e_x).
-    """
-    plant, instance, task = scenario.plant, scenario.robot_instance, scenario.task
-    root = context.Clone()
-    plant_context = plant.GetMyMutableContextFromRoot(root)
-    q = plant.GetPositions(plant_context, instance)
-    model_context = task.model.CreateDefaultContext()
-    task.model.SetPositions(model_context, q)
-    direction = np.zeros(task.num_axes)
-    direction[task.axes.index("x")] = 1.0
-    dq = np.linalg.lstsq(task.jacobian(model_context), direction, rcond=None)[0]
-    forces = []
-    for sign in (1.0, -1.0):
-        plant.SetPositions(plant_context, instance, q + sign * delta * dq)
-        forces.append(_elastic_normal_force(plant, plant_context))
-    return float((forces[0] - forces[1]) / (2 * delta))
-
-
-def _elastic_normal_force(plant, plant_context) -> float:
-    """The magnitude of the x component of every hydroelastic contact
-    surface's elastic force, summed [N]."""
-    query = plant.get_geometry_query_input_port().Eval(plant_context)
-    total = 0.0
-    for surface in query.ComputeContactSurfaces(HydroelasticContactRepresentation.kPolygon):
-        mesh, pressure = surface.poly_mesh_W(), surface.poly_e_MN()
-        force = 0.0
-        for f in range(mesh.num_faces()):
-            centroid = mesh.element_centroid(f)
-            force += mesh.area(f) * pressure.EvaluateCartesian(f, centroid) * mesh.face_normal(f)[0]
-        total += abs(force)
-    return total
-
-
-def predictions(scenario: Scenario, period: float, stiffness: float | None) -> list[Prediction]:
-    """The eigenvalues the chapter predicts for `scenario`'s law, z = exp(s P)."""
-    controller = scenario.controller
-    kp, kd = getattr(controller, "kp", None), getattr(controller, "kd", None)
-    out: list[Prediction] = []
-    family = _family(scenario)
-    if family in ("joint-inverse-dynamics", "task-inverse-dynamics", "force"):
-        equation = "7.19" if family == "joint-inverse-dynamics" else "7.40"
-        for axis, (p, d) in enumerate(zip(kp, kd, strict=True)):
-            for s in np.roots([1.0, d, p]):
-                out.append(
-                    Prediction(f"{equation} axis {axis}: s^2 + {d:g} s + {p:g}", np.exp(s * period))
-                )
-    if family == "force":
-        admittance = scenario.admittance
-        normal = scenario.task.axes.index("x")
-        mass = float(admittance.mass[normal])
-        damping = float(admittance.damping[normal])
-        out.append(
-            Prediction(
-                f"7.48 admittance: -F_c/B_c = -{damping / mass:g} 1/s",
-                complex(np.exp(-damping / mass * period)),
-            )
-        )
-        if stiffness is not None and stiffness > 0:
-            for s in np.roots([mass, damping, stiffness]):
-                out.append(
-                    Prediction(
-                        f"7.48 on the wall: {mass:g} s^2 + {damping:g} s + {stiffness:.4g}",
-                        complex(np.exp(s * period)),
-                    )
-                )
-    return out
-
-
-def _family(scenario: Scenario) -> str:
-    if scenario.sensor is not None:
-        return "force"
-    return scenario.config.controller
 
 
 def format_report(linearization: Linearization, modes: int = 8) -> str:

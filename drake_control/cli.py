@@ -13,27 +13,14 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from drake_control.config import COMPARE_REFERENCES, SECTIONS
+from drake_control.errors import InputError, SimulationDiverged
 from drake_control.models import ROBOTS
 from drake_control.results import CHATTER_TOLERANCE, STEADY_WINDOW
 
-SECTIONS = {
-    "joint": ("joint-pd", "joint-pd-refvel", "joint-pd-gravity", "joint-inverse-dynamics"),
-    "task": (
-        "task-transposed-jacobian",
-        "task-inverse-jacobian",
-        "task-pd-gravity",
-        "task-inverse-dynamics",
-    ),
-    "force": ("force-direct", "force-parallel"),
-}
-"""The scenarios that `drake-control compare SECTION` runs side by side."""
 
-SECTION_REFERENCES = {"joint": "waypoints", "task": "line", "force": "slide"}
-"""The one reference all laws of a section follow in `drake-control compare`."""
-
-
-class UsageError(Exception):
-    """A user error: printed as one line, exit status 2."""
+class UsageError(InputError):
+    """A user error on the command line: printed as one line, exit status 2."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -180,12 +167,14 @@ def _warn(metrics: dict[str, float]):
 
 def _config(args):
     """The ScenarioConfig that `args` names (NAME or --config), with the overrides."""
-    from drake_control import scenario as scenarios
+    import drake_control as scenarios
 
     if args.config:
         config = scenarios.load_scenario_file(args.config)
         config = dataclasses.replace(config, **_overrides(args))
-        return scenarios.validate(config)
+        from drake_control.config import validate
+
+        return validate(config)
     if not args.name:
         raise UsageError(
             f"give a scenario NAME (one of: {', '.join(scenarios.scenario_names())}) "
@@ -213,7 +202,7 @@ def _analyze(args) -> int:
 
 
 def _run(args) -> int:
-    from drake_control import scenario as scenarios
+    import drake_control as scenarios
 
     html, plot, csv = (
         _writable(args.html, "--html"),
@@ -258,7 +247,7 @@ def _run(args) -> int:
         plot_result(
             result,
             plot,
-            kind=scenarios.CONTROLLERS[config.controller].family,
+            kind=scenarios.SCENARIOS[config.controller].family,
             title=f"{config.controller} on {config.robot}",
         )
         print(f"wrote {plot}")
@@ -268,14 +257,14 @@ def _run(args) -> int:
 
 
 def _compare(args) -> int:
-    from drake_control import scenario as scenarios
+    import drake_control as scenarios
     from drake_control.export import comparison_table
 
     if args.section not in SECTIONS:
         raise UsageError(f"unknown section {args.section!r}; valid sections: {', '.join(SECTIONS)}")
     plot = _writable(args.plot, "--plot")
     results = {}
-    reference = SECTION_REFERENCES[args.section]
+    reference = COMPARE_REFERENCES[args.section]
     overrides = _overrides(args)
     # The same reference and the same duration for every law of the section.
     overrides.setdefault(
@@ -301,10 +290,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = _make_parser().parse_args(argv)
         if args.command == "list":
-            from drake_control.scenario import CONTROLLERS, scenario_names
+            from drake_control.config import SCENARIOS
 
-            for name in scenario_names():
-                spec = CONTROLLERS[name]
+            for name, spec in SCENARIOS.items():
                 print(f"{name:<26} {spec.family:<6} eq. {spec.equation}")
             return 0
         if args.command == "run":
@@ -312,17 +300,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "analyze":
             return _analyze(args)
         return _compare(args)
-    except UsageError as error:
-        print(f"drake-control: error: {error}", file=sys.stderr)
-        return 2
-    except ValueError as error:
+    except InputError as error:
         print(f"drake-control: error: {' '.join(str(error).split())}", file=sys.stderr)
         return 2
-    except RuntimeError as error:
-        from drake_control.scenario import SimulationDiverged
-
-        if not isinstance(error, SimulationDiverged):
-            raise
+    except SimulationDiverged as error:
         print(f"drake-control: simulation diverged: {error}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -9,6 +9,8 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import MultibodyForces
 from pydrake.systems.framework import BasicVector, Context, InputPort, LeafSystem, PortDataType
 
+from drake_control.errors import InputError
+
 
 def as_gain(name: str, value, size: int) -> np.ndarray:
     """Returns `value` (a scalar or `size` numbers) as a vector of `size` gains.
@@ -20,13 +22,13 @@ def as_gain(name: str, value, size: int) -> np.ndarray:
     if gain.size == 1:
         gain = np.full(size, gain[0])
     if gain.shape != (size,):
-        raise ValueError(
+        raise InputError(
             f"{name} must be a scalar or {size} numbers, got {np.asarray(value).size}: {value!r}"
         )
     if not np.all(np.isfinite(gain)):
-        raise ValueError(f"{name} must be finite, got {gain.tolist()}")
+        raise InputError(f"{name} must be finite, got {gain.tolist()}")
     if np.any(gain < 0):
-        raise ValueError(f"{name} must be >= 0, got {gain.tolist()}")
+        raise InputError(f"{name} must be >= 0, got {gain.tolist()}")
     return gain
 
 
@@ -34,7 +36,7 @@ def check_positive(name: str, value, size: int) -> np.ndarray:
     """Like `as_gain`, but every entry must be > 0."""
     vector = as_gain(name, value, size)
     if np.any(vector <= 0):
-        raise ValueError(f"{name} must be > 0, got {vector.tolist()}")
+        raise InputError(f"{name} must be > 0, got {vector.tolist()}")
     return vector
 
 
@@ -59,7 +61,7 @@ def raise_for_non_finite_inputs(system: LeafSystem, context: Context):
             continue
         value = port.Eval(context)
         if not np.isfinite(value).all():
-            raise ValueError(
+            raise InputError(
                 f"{system.get_name()}: input port '{port.get_name()}' is not finite: "
                 f"{np.asarray(value).tolist()}"
             )
@@ -85,7 +87,7 @@ def raise_non_finite(system: LeafSystem, context: Context, what: str):
     """Raises ValueError naming the non-finite input port of `system`, or if
     every input is finite, saying that `what` (its result) is not."""
     raise_for_non_finite_inputs(system, context)
-    raise ValueError(f"{system.get_name()}: {what} is not finite although every input is")
+    raise InputError(f"{system.get_name()}: {what} is not finite although every input is")
 
 
 def eval_state_into(
@@ -126,15 +128,15 @@ class ModelBasedController(LeafSystem):
     def __init__(self, model: MultibodyPlant):
         super().__init__()
         if not isinstance(model, MultibodyPlant) or not model.is_finalized():
-            raise ValueError(
+            raise InputError(
                 f"{type(self).__name__} needs a finalized MultibodyPlant as its model "
                 f"(see make_controller_model), got {model!r}"
             )
         if model.num_positions() != model.num_velocities():
-            raise ValueError(f"{type(self).__name__} needs a model with q' = v (no quaternions)")
+            raise InputError(f"{type(self).__name__} needs a model with q' = v (no quaternions)")
         B = model.MakeActuationMatrix()
         if B.shape[1] != model.num_velocities() or not np.array_equal(B @ B.T, np.eye(B.shape[0])):
-            raise ValueError(
+            raise InputError(
                 f"{type(self).__name__} needs a fully actuated model (one actuator per joint)"
             )
         self._model = model

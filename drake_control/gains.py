@@ -5,12 +5,14 @@ from __future__ import annotations
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 
+from drake_control.errors import InputError
+
 
 def _check_bandwidth(natural_frequency: float, damping_ratio: float):
     if not (np.isfinite(natural_frequency) and natural_frequency > 0):
-        raise ValueError(f"natural_frequency must be > 0 rad/s, got {natural_frequency}")
+        raise InputError(f"natural_frequency must be > 0 rad/s, got {natural_frequency}")
     if not (np.isfinite(damping_ratio) and damping_ratio >= 0):
-        raise ValueError(f"damping_ratio must be >= 0, got {damping_ratio}")
+        raise InputError(f"damping_ratio must be >= 0, got {damping_ratio}")
 
 
 def joint_gains(
@@ -61,7 +63,7 @@ def task_inertia(task, q, inertia: str = "apparent") -> np.ndarray:
         return 1.0 / np.diag(mobility)
     if inertia == "task":
         return np.diag(np.linalg.inv(mobility))
-    raise ValueError(f"unknown inertia {inertia!r}; valid: 'apparent', 'task'")
+    raise InputError(f"unknown inertia {inertia!r}; valid: 'apparent', 'task'")
 
 
 def task_gains(

@@ -18,28 +18,30 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import FrameIndex, JacobianWrtVariable
 from pydrake.systems.framework import Context
 
+from drake_control.errors import InputError
+
 AXES = ("x", "y", "z", "phi", "theta", "psi")
 """The names of the six pose components, in the chapter's order (contract)."""
 
 ANGLE_AXES = AXES[3:]
 
 
-class AngleSingularityError(ValueError):
+class AngleSingularityError(InputError):
     """The pose angles are undefined: cos(theta) ~ 0 (theta = +-pi/2)."""
 
 
 def check_axes(axes: Sequence[str]) -> tuple[str, ...]:
     """Returns `axes` as a tuple if they are distinct names from `AXES`."""
     if isinstance(axes, str):
-        raise ValueError(f"axes must be a sequence of names such as ('x', 'z'), not {axes!r}")
+        raise InputError(f"axes must be a sequence of names such as ('x', 'z'), not {axes!r}")
     axes = tuple(axes)
     unknown = [a for a in axes if a not in AXES]
     if unknown or not axes:
-        raise ValueError(
+        raise InputError(
             f"unknown task axes {unknown or list(axes)}; valid axes: {', '.join(AXES)}"
         )
     if len(set(axes)) != len(axes):
-        raise ValueError(f"task axes {axes} repeat a name; each of {AXES} at most once")
+        raise InputError(f"task axes {axes} repeat a name; each of {AXES} at most once")
     return axes
 
 
@@ -211,12 +213,12 @@ class TaskSpace:
         singularity_tolerance: float = 1e-3,
     ):
         if not model.is_finalized():
-            raise ValueError("TaskSpace needs a finalized MultibodyPlant")
+            raise InputError("TaskSpace needs a finalized MultibodyPlant")
         if not model.HasFrameNamed(frame):
             names = sorted(
                 {model.get_frame(FrameIndex(i)).name() for i in range(model.num_frames())}
             )
-            raise ValueError(f"the model has no frame {frame!r}; its frames: {', '.join(names)}")
+            raise InputError(f"the model has no frame {frame!r}; its frames: {', '.join(names)}")
         self.model = model
         self.frame_name = frame
         self.axes = check_axes(axes)
@@ -344,7 +346,7 @@ class TaskSpace:
         model, context = self.model, self._context
         x_r = np.asarray(x_r, dtype=float)
         if x_r.shape != (self.num_axes,) or not np.all(np.isfinite(x_r)):
-            raise ValueError(f"x_r must be {self.num_axes} finite numbers {self.axes}, got {x_r}")
+            raise InputError(f"x_r must be {self.num_axes} finite numbers {self.axes}, got {x_r}")
         lower, upper = model.GetPositionLowerLimits(), model.GetPositionUpperLimits()
         q = np.clip(np.asarray(q_guess, dtype=float), lower, upper)
         if "theta" in self.axes:
@@ -379,7 +381,7 @@ class TaskSpace:
             else:
                 break
             q, error, J = q_new, error_new, J_new
-        raise ValueError(
+        raise InputError(
             f"inverse kinematics did not converge to x_r = {np.round(x_r, 6).tolist()} "
             f"({self.axes}): residual {np.linalg.norm(error):.3g} after {max_iterations} "
             f"iterations from q_guess {np.round(np.asarray(q_guess, float), 4).tolist()}; "

@@ -17,6 +17,8 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, SpatialInertia, UnitInertia
 
+from drake_control.errors import InputError
+
 ROBOTS = ("arm6", "planar2")
 """The robot names that `add_robot` and `make_controller_model` accept."""
 
@@ -53,7 +55,7 @@ def make_parser(plant: MultibodyPlant) -> Parser:
 def check_robot(robot: str) -> str:
     """Returns `robot` if it names a shipped robot, else raises ValueError."""
     if robot not in ROBOTS:
-        raise ValueError(f"unknown robot {robot!r}; valid robots: {', '.join(ROBOTS)}")
+        raise InputError(f"unknown robot {robot!r}; valid robots: {', '.join(ROBOTS)}")
     return robot
 
 
@@ -97,11 +99,11 @@ def add_robot(
     check_robot(robot)
     mass_scale = float(mass_scale)
     if not (np.isfinite(mass_scale) and mass_scale > 0):
-        raise ValueError(f"mass_scale must be finite and > 0, got {mass_scale}")
+        raise InputError(f"mass_scale must be finite and > 0, got {mass_scale}")
     if tip_resolution_hint is not None:
         tip_resolution_hint = float(tip_resolution_hint)
         if not (np.isfinite(tip_resolution_hint) and tip_resolution_hint > 0):
-            raise ValueError(
+            raise InputError(
                 f"tip_resolution_hint must be finite and > 0 m, got {tip_resolution_hint}"
             )
     parser = make_parser(plant)
@@ -125,7 +127,7 @@ def add_payload(plant: MultibodyPlant, instance: ModelInstanceIndex, mass: float
     """
     mass = float(mass)
     if not np.isfinite(mass) or mass < 0:
-        raise ValueError(f"payload_mass must be finite and >= 0 kg, got {mass}")
+        raise InputError(f"payload_mass must be finite and >= 0 kg, got {mass}")
     if mass == 0.0:
         return None
     body = plant.AddRigidBody(
@@ -184,16 +186,16 @@ class WallConfig:
         for name in ("distance", "offset", "hydroelastic_modulus", "dissipation", "friction"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, numbers.Real):
-                raise ValueError(f"WallConfig.{name} must be a number, got {value!r}")
+                raise InputError(f"WallConfig.{name} must be a number, got {value!r}")
             if not np.isfinite(value):
-                raise ValueError(f"WallConfig.{name} must be finite, got {value}")
+                raise InputError(f"WallConfig.{name} must be finite, got {value}")
         if self.hydroelastic_modulus <= 0:
-            raise ValueError(
+            raise InputError(
                 f"WallConfig.hydroelastic_modulus must be > 0 Pa, got {self.hydroelastic_modulus}"
             )
         for name in ("dissipation", "friction"):
             if getattr(self, name) < 0:
-                raise ValueError(f"WallConfig.{name} must be >= 0, got {getattr(self, name)}")
+                raise InputError(f"WallConfig.{name} must be >= 0, got {getattr(self, name)}")
 
     @property
     def surface_x(self) -> float:

@@ -13,10 +13,9 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from drake_control.errors import InputError
+from drake_control.kinematics import ANGLE_AXES, wrap_angle
 from drake_control.results import Result
-
-ANGLE_AXES = ("phi", "theta", "psi")
-"""The orientation components of the pose vector (chapter's convention)."""
 
 KINDS = ("joint", "task", "force")
 """What `plot_result` shows: joint errors, task errors, or the force loop."""
@@ -28,14 +27,9 @@ _WIDTH = 9.0
 _DPI = 110
 
 
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    """Wraps angles [rad] to [-pi, pi)."""
-    return (angle + np.pi) % (2 * np.pi) - np.pi
-
-
 def is_force_result(result: Result) -> bool:
     """True if `result` comes from a force scenario (7.46-7.51)."""
-    return result.x_trajectory is not None or bool(np.any(result.force_desired))
+    return result.family == "force"
 
 
 def _axis_masks(result: Result) -> tuple[np.ndarray, np.ndarray]:
@@ -50,11 +44,11 @@ def _axes(result: Result) -> tuple[str, ...]:
 
 
 def task_error(result: Result, reference: np.ndarray | None = None) -> np.ndarray:
-    """Returns reference - x (T, m), angles wrapped to [-pi, pi); default reference x_desired."""
+    """Returns reference - x (T, m), angles wrapped to (-pi, pi]; default reference x_desired."""
     reference = result.x_desired if reference is None else reference
     error = np.asarray(reference, float) - result.x
     _, is_angle = _axis_masks(result)
-    error[:, is_angle] = _wrap(error[:, is_angle])
+    error[:, is_angle] = wrap_angle(error[:, is_angle])
     return error
 
 
@@ -144,7 +138,7 @@ def plot_result(
         The matplotlib Figure.
     """
     if kind is not None and kind not in KINDS:
-        raise ValueError(f"unknown kind {kind!r}; valid kinds: {', '.join(KINDS)}")
+        raise InputError(f"unknown kind {kind!r}; valid kinds: {', '.join(KINDS)}")
     if kind is None:
         kind = "force" if is_force_result(result) else "motion"
     _, is_angle = _axis_masks(result)
@@ -220,7 +214,7 @@ def plot_comparison(
         The matplotlib Figure.
     """
     if not results:
-        raise ValueError("plot_comparison needs at least one result")
+        raise InputError("plot_comparison needs at least one result")
     force = {k: r for k, r in results.items() if is_force_result(r)}
     motion = {k: r for k, r in results.items() if k not in force}
     norms = {name: error_norms(r) for name, r in motion.items()}
@@ -322,7 +316,7 @@ def plot_force_ripple(
         title: the figure's title.
     """
     if not results:
-        raise ValueError("plot_force_ripple needs at least one result")
+        raise InputError("plot_force_ripple needs at least one result")
     figure = Figure(figsize=(_WIDTH, 3 * _PANEL_HEIGHT + 0.6), layout="constrained")
     whole, close, torque = figure.subplots(3, 1)
     for name, r in results.items():

@@ -15,20 +15,22 @@ from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuil
 from pydrake.systems.primitives import Demultiplexer, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
+from drake_control.errors import InputError
+
 
 def _vector(name: str, value, size: int | None = None) -> np.ndarray:
     array = np.array(value, dtype=float).reshape(-1)
     if size is not None and array.shape != (size,):
-        raise ValueError(f"{name} must have {size} entries, got {array.size}")
+        raise InputError(f"{name} must have {size} entries, got {array.size}")
     if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must be finite, got {array.tolist()}")
+        raise InputError(f"{name} must be finite, got {array.tolist()}")
     return array
 
 
 def _positive(name: str, value: float) -> float:
     value = float(value)
     if not (np.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be > 0, got {value}")
+        raise InputError(f"{name} must be > 0, got {value}")
     return value
 
 
@@ -47,13 +49,13 @@ def joint_trajectory(waypoints, segment_duration: float, hold: float = 0.0) -> P
     """
     points = np.atleast_2d(np.array(waypoints, dtype=float))
     if not np.all(np.isfinite(points)):
-        raise ValueError("joint waypoints must be finite")
+        raise InputError("joint waypoints must be finite")
     if points.shape[0] == 1:
         return PiecewisePolynomial(points.T)
     T = _positive("segment_duration", segment_duration)
     hold = float(hold)
     if hold < 0:
-        raise ValueError(f"hold must be >= 0 s, got {hold}")
+        raise InputError(f"hold must be >= 0 s, got {hold}")
     pieces = [
         (T, _minimum_jerk_coefficients(a, b - a, T))
         for a, b in zip(points[:-1], points[1:], strict=True)
@@ -173,9 +175,9 @@ class Circle(TaskPath):
         self._u = _vector("u", u, self._x0.size)
         self._v = _vector("v", v, self._x0.size)
         if not (np.isclose(self._u @ self._u, 1) and np.isclose(self._v @ self._v, 1)):
-            raise ValueError("circle directions u and v must be unit vectors")
+            raise InputError("circle directions u and v must be unit vectors")
         if not np.isclose(self._u @ self._v, 0):
-            raise ValueError("circle directions u and v must be orthogonal")
+            raise InputError("circle directions u and v must be orthogonal")
         self._radius = _positive("radius", radius)
         self.duration = _positive("duration", duration)
         self._angle = 2.0 * np.pi * float(turns)
@@ -196,7 +198,7 @@ class Sequence(TaskPath):
 
     def __init__(self, segments: SequenceOf[TaskPath]):
         if not segments:
-            raise ValueError("a Sequence needs at least one segment")
+            raise InputError("a Sequence needs at least one segment")
         self._segments = list(segments)
         self._starts = np.cumsum([0.0] + [s.duration for s in self._segments])
         self.duration = float(self._starts[-1])
@@ -281,7 +283,7 @@ class PolynomialTaskSource(ReferenceOutputs, Diagram):
         super().__init__()
         pieces = path.polynomial_pieces()
         if pieces is None:
-            raise ValueError(f"{type(path).__name__} is not piecewise polynomial")
+            raise InputError(f"{type(path).__name__} is not piecewise polynomial")
         self.path = path
         m = path.start.size
         if any(duration > 0 for duration, _ in pieces):

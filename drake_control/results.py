@@ -8,6 +8,8 @@ import numpy as np
 from pydrake.multibody.plant import ContactResults, MultibodyPlant
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
+from drake_control.config import SCENARIOS
+
 FORCE_TOLERANCE = 0.05
 """Relative band around the force reference that counts as reached."""
 STEADY_WINDOW = 0.5
@@ -106,6 +108,13 @@ class Result:
     axes: tuple[str, ...] = ()
     x_trajectory: np.ndarray | None = None
     """In force scenarios, the pose trajectory x_d (before 7.50's x_c is added)."""
+    family: str = ""
+    """"joint", "task" or "force": the section of the chapter the law belongs to."""
+
+    @property
+    def force_axis(self) -> int | None:
+        """The column of the wall's normal (x) in the task signals, in force scenarios."""
+        return self.axes.index("x") if self.family == "force" else None
 
     def signals(self) -> dict[str, np.ndarray]:
         """Returns every (T, k) signal by name, time first, for CSV and plots."""
@@ -196,6 +205,7 @@ def make_result(scenario, context: Context, wall_time: float) -> Result:
         metrics={},
         axes=task.axes,
         x_trajectory=_log(scenario, "trajectory_pose", context),
+        family=SCENARIOS[scenario.config.controller].family,
     )
     result.metrics = compute_metrics(result, scenario)
     result.metrics["wall_time_s"] = wall_time
@@ -285,14 +295,14 @@ def compute_metrics(result: Result, scenario) -> dict[str, float]:
     steady = result.t >= result.t[-1] - STEADY_WINDOW
     metrics.update(actuation_metrics(result.actuation[steady][::stride], stride * config.time_step))
 
-    if scenario.sensor is not None:
+    if result.family == "force":
         metrics.update(_force_metrics(result, scenario, stride))
     return metrics
 
 
 def _force_metrics(result: Result, scenario, stride: int) -> dict[str, float]:
     config, task = scenario.config, scenario.task
-    normal = task.axes.index("x")
+    normal = result.force_axis
     steady = result.t >= result.t[-1] - STEADY_WINDOW
     reference = config.force_reference
     contact = result.force_contact[:, 0]

@@ -20,6 +20,7 @@ from drake_control.controller_base import (
     as_gain,
     check_positive,
 )
+from drake_control.errors import InputError
 from drake_control.kinematics import AngleSingularityError, TaskSpace, damped_solve
 
 
@@ -28,7 +29,7 @@ class _TaskController(ModelBasedController):
 
     def __init__(self, task: TaskSpace):
         if not isinstance(task, TaskSpace):
-            raise ValueError(f"{type(self).__name__} needs a TaskSpace, got {task!r}")
+            raise InputError(f"{type(self).__name__} needs a TaskSpace, got {task!r}")
         super().__init__(task.model)
         self.task = task
         self._m = task.num_axes

@@ -12,12 +12,12 @@ from pydrake.systems.analysis import InitializeParams, Simulator
 
 from drake_control import WallConfig, build_scenario, load_scenario, simulate
 from drake_control.analysis import (
-    _elastic_normal_force,
     _NumericState,
     format_report,
     linearize,
     operating_point,
 )
+from drake_control.predictions import _elastic_normal_force
 from drake_control.results import CHATTER_TOLERANCE
 
 OLD_DEFAULT = dict(admittance_mass=2.0, admittance_damping=300.0)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from drake_control.cli import SECTIONS
+from drake_control.config import SECTIONS
 
 BENCHMARK = Path(__file__).resolve().parents[1] / "benchmarks" / "run.py"
 

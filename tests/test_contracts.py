@@ -1,16 +1,25 @@
 """Contracts over the registry of every controller: ports, sizes, determinism, caching."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
-from drake_control import ROBOTS, build_scenario, load_scenario, scenario_names, simulate
-from drake_control.scenario import CONTROLLERS
+from drake_control import (
+    ROBOTS,
+    WallConfig,
+    build_scenario,
+    load_scenario,
+    scenario_names,
+    simulate,
+)
+from drake_control.config import SCENARIOS
 
 CASES = [(name, robot) for name in scenario_names() for robot in ROBOTS]
 
 
 def _expected_inputs(name, n, m):
-    family = CONTROLLERS[name].family
+    family = SCENARIOS[name].family
     ports = {"estimated_state": 2 * n}
     if family == "joint":
         ports["desired_state"] = 2 * n
@@ -53,15 +62,37 @@ def _assert_identical(a, b):
         assert np.array_equal(value, b.signals()[key]), key
 
 
+MOVING = {"joint": 0.8, "task": 0.8, "force": 0.6}
+"""[s] by which each family's reference has moved (joint and task motions start
+at 0.5 s) or its tool has touched the wall (force, with the wall of `NEAR`)."""
+NEAR = WallConfig(offset=-0.022)
+"""The wall 3 mm before the tool's start: contact within half a second."""
+
+
+def _moving_run(name, robot, **kwargs):
+    """A run long enough that the arm moves and, in force scenarios, presses the
+    wall (asserted); slow uncached, so it stays under a second."""
+    family = SCENARIOS[name].family
+    config = load_scenario(name, robot=robot, duration=MOVING[family])
+    if family == "force":
+        config = dataclasses.replace(config, wall=NEAR)
+    result = simulate(config, **kwargs)
+    moved = np.abs(result.x - result.x[0]).max()
+    assert moved > 1e-3, f"{name} on {robot} moved only {moved:.2e}"
+    if family == "force":
+        assert result.metrics["contact_fraction"] > 0.1, "the tool must press the wall"
+        assert result.force_contact[-1, 0] > 1.0
+    return result
+
+
 @pytest.mark.parametrize("name, robot", CASES)
 def test_two_runs_are_identical(name, robot):
-    _assert_identical(_run(name, robot), _run(name, robot))
+    _assert_identical(_moving_run(name, robot), _moving_run(name, robot))
 
 
 @pytest.mark.parametrize("name, robot", CASES)
 def test_caching_disabled_gives_the_same_result(name, robot):
-    # 50 steps: every cache entry is used many times (and it is slow uncached).
-    _assert_identical(_run(name, robot, 0.05), _run(name, robot, 0.05, disable_caching=True))
+    _assert_identical(_moving_run(name, robot), _moving_run(name, robot, disable_caching=True))
 
 
 @pytest.mark.parametrize("name, robot", CASES)
@@ -84,3 +115,24 @@ def test_result_arrays_have_the_documented_shapes(name, robot):
         assert getattr(result, key).shape == shape, key
         assert np.all(np.isfinite(getattr(result, key))), key
     assert result.t[0] == 0 and result.t[-1] == pytest.approx(0.15)
+
+
+@pytest.mark.parametrize("name", ["task-inverse-dynamics", "force-direct", "force-parallel"])
+def test_a_plain_simulator_of_the_diagram_is_the_scenario(name):
+    """The built diagram is self-contained (its start state is in the default
+    context): Simulator(diagram).AdvanceTo(T) ends in exactly the state that
+    simulate() ends in."""
+    from pydrake.systems.analysis import Simulator
+
+    config = load_scenario(name, robot="planar2", duration=1.5)
+    scenario = build_scenario(config)
+    result = simulate(scenario)
+    simulator = Simulator(scenario.diagram)
+    simulator.AdvanceTo(config.duration)
+    context = simulator.get_context()
+    plant_context = scenario.plant.GetMyContextFromRoot(context)
+    n = scenario.q0.size
+    state = scenario.plant.GetPositionsAndVelocities(plant_context, scenario.robot_instance)
+    assert np.array_equal(state[:n], result.q[-1]) and np.array_equal(state[n:], result.v[-1])
+    logged = scenario.loggers["state"].FindLog(context).data().T
+    assert np.array_equal(logged[:, :n], result.q)

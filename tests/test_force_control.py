@@ -297,3 +297,13 @@ def test_steady_contact_force_is_resolved_by_the_tip_mesh(robot, controller, sce
     fine = scenario_run(controller, robot, tip_resolution_hint=0.005)
     f_coarse, f_fine = _steady(coarse), _steady(fine)
     assert abs(f_coarse - f_fine) < 0.01 * f_fine, f"{f_coarse:.4f} N vs {f_fine:.4f} N"
+
+
+def test_a_tare_that_is_never_reached_changes_nothing():
+    """The sensor keeps one timing whatever its options: a tare at 100 s in a
+    2 s run leaves every signal bitwise as it was."""
+    base = dict(robot="planar2", duration=2.0)
+    plain = simulate(load_scenario("force-direct", **base))
+    never = simulate(load_scenario("force-direct", sensor_tare_time=100.0, **base))
+    for key, value in plain.signals().items():
+        assert np.array_equal(value, never.signals()[key]), key

@@ -18,7 +18,8 @@ from matplotlib.figure import Figure
 
 import drake_control.scenario
 from drake_control import load_scenario, simulate
-from drake_control.cli import SECTIONS, main
+from drake_control.cli import main
+from drake_control.config import SECTIONS
 from drake_control.export import csv_columns
 from drake_control.plotting import plot_comparison, plot_result
 
@@ -224,8 +225,8 @@ def test_cli_rejects_an_unwritable_plot_before_simulating(monkeypatch, capsys):
     def fail(*args, **kwargs):
         raise AssertionError("the CLI simulated although --plot cannot be written")
 
-    monkeypatch.setattr(drake_control.scenario, "simulate", fail)
-    monkeypatch.setattr(drake_control.scenario, "build_scenario", fail)
+    monkeypatch.setattr(drake_control, "simulate", fail)
+    monkeypatch.setattr(drake_control, "build_scenario", fail)
     start = time.perf_counter()
     status = main(
         [

@@ -17,7 +17,7 @@ from drake_control import (
     load_scenario,
     simulate,
 )
-from drake_control.scenario import ROBOT_SETUPS
+from drake_control.robot_setups import ROBOT_SETUPS
 
 
 def _task(robot):
