@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 from pydrake.systems.analysis import InitializeParams, Simulator
-from pydrake.systems.framework import Context
+from pydrake.systems.framework import Context, Diagram
 
 from drake_control.config import ScenarioConfig
 from drake_control.errors import InputError
@@ -131,18 +131,19 @@ class _NumericState:
                 "the closed loop has abstract state beyond the loggers' logs; it cannot "
                 "be linearized over numeric state alone"
             )
-        names = []
-        for system in diagram.GetSystems():
+        discrete, continuous = [], []
+        for path, system in _leaf_systems(diagram):
             sub = system.GetMyContextFromRoot(context)
-            label = system.get_name()
             if system is scenario.plant:
                 plant_names = scenario.plant.GetStateNames(add_model_instance_prefix=False)
-                names += [f"plant {name}" for name in plant_names]
+                discrete += [f"plant {name}" for name in plant_names]
                 continue
-            for g in range(sub.num_discrete_state_groups()):
-                size = sub.get_discrete_state(g).size()
-                names += [f"{label}[{g}][{i}]" for i in range(size)]
-            names += [f"{label} xc[{i}]" for i in range(sub.num_continuous_states())]
+            groups = sub.num_discrete_state_groups()
+            for g in range(groups):
+                label = path if groups == 1 else f"{path}[{g}]"
+                discrete += [f"{label}[{i}]" for i in range(sub.get_discrete_state(g).size())]
+            continuous += [f"{path} xc[{i}]" for i in range(sub.num_continuous_states())]
+        names = discrete + continuous
         self.names = names
         if len(names) != self.get(context).size:
             raise AssertionError("state names do not match the state's size")
@@ -161,6 +162,17 @@ class _NumericState:
             start += group.size()
         if self._continuous:
             context.SetContinuousState(z[start:])
+
+
+def _leaf_systems(diagram, prefix: str = ""):
+    """Yields (path, system) of every leaf system of `diagram`, depth first: the
+    order of a Diagram's state vectors."""
+    for system in diagram.GetSystems():
+        path = f"{prefix}{system.get_name()}"
+        if isinstance(system, Diagram):
+            yield from _leaf_systems(system, f"{path}/")
+        else:
+            yield path, system
 
 
 def _only_loggers_are_abstract(scenario: Scenario, context: Context) -> bool:

@@ -9,12 +9,16 @@ from __future__ import annotations
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
-from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import Adder, LinearSystem
 
 from drake_control.controller_base import as_gain, check_finite, check_positive, eval_state_into
 from drake_control.errors import InputError
 from drake_control.kinematics import TaskSpace
 from drake_control.models import SENSOR_JOINT
+
+_NEVER = 1e300
+"""[s] The period of the tare's one-shot event (it fires once, at tare_time)."""
 
 
 def _skew(p: np.ndarray) -> np.ndarray:
@@ -22,36 +26,36 @@ def _skew(p: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
 
 
-class WristForceSensor(LeafSystem):
+class WristForceSensor(Diagram):
     """A six-axis force/torque sensor in the wrist weld ``ft_sensor``.
 
-    Every `period` it samples the weld's reaction force (the force of the
-    flange on the tool, in the weld's child frame Jc) from the simulated
-    plant into its discrete state; its output expresses the held reading in
-    world at the current pose, adds the tool's weight back (the tool's
-    inertia is neglected), shifts it to ``tool_tip`` and gives the wrench the
-    tool exerts on the environment as the task force f dual to x (m).
+    It samples the weld's reaction force (the force of the flange on the
+    tool, in the weld's child frame Jc) from the simulated plant every
+    `period` and holds it; its output expresses the held reading in world at
+    the current pose, adds the tool's weight back (the tool's inertia is
+    neglected), shifts it to ``tool_tip`` and gives the wrench the tool
+    exerts on the environment as the task force f dual to x (m).
     ``ContactResults`` are never read: this is a sensor model.
 
-    Timing (the same whatever the options): the plant must have live output
+    Timing, the same whatever the options: the plant must have live output
     ports (``MultibodyPlantConfig(use_sampled_output_ports=False)``), so the
     sample taken at t_k is the reaction of the plant's step from t_k to
-    t_k+1; the output at t_k+1 reports it: the reading is one step old, and
-    the delay is numeric state of this system (no algebraic loop, and the
-    closed loop's step map is a function of numeric state alone, which
-    `drake_control.analysis` linearizes). At initialization the state is set
-    to the reading of the tool at rest in free space (at the plant's default
-    pose in the default context, at the context's pose at initialization),
-    so the output starts at zero.
+    t_k+1, and the output at t_k+1 reports it: the reading is one step old,
+    the delay is numeric state (no algebraic loop; the closed loop's step map
+    is a function of numeric state alone, which `drake_control.analysis`
+    linearizes). The held reading starts as that of the tool at rest at the
+    plant's default pose (set it with ``SetDefaultPositions`` before building
+    the sensor), so the output starts at zero.
 
-    Options, applied per sensor channel in Jc, in this order: zero-mean
-    Gaussian noise (`noise_stddev` per channel, drawn from `seed` and the
-    sample index, so runs repeat exactly), a first-order low-pass (time
-    constant `filter_time_constant`, its exact step over the period), and a
-    transport delay of `delay_steps` more periods. A tare zeroes the sensor
-    at the first sample at or after `tare_time` (choose a time when the robot
-    moves slowly in free space), which removes what the tool model leaves,
-    such as an unmodelled payload; before that time the tare changes nothing.
+    Inside, per channel in Jc: the weld's reading (`WeldReaction`), plus
+    zero-mean Gaussian noise (`noise_stddev` per channel, drawn from `seed`
+    and the sample index, so runs repeat exactly), into one discrete Drake
+    ``LinearSystem`` that holds the sample, low-passes it (time constant
+    `filter_time_constant`, the exact step over the period) and delays it by
+    `delay_steps` more periods; then `SensorOutput`. A tare zeroes the
+    sensor at `tare_time` (choose a time when the robot moves slowly in free
+    space), which removes what the tool model leaves, such as an unmodelled
+    payload; before that time it changes nothing.
 
     .. pydrake_system::
 
@@ -68,7 +72,7 @@ class WristForceSensor(LeafSystem):
 
     Args:
         plant: the simulated plant (finalized, live output ports), to find
-            the weld's index.
+            the weld's index and the default pose.
         task: the TaskSpace of the controller's model (kinematics, tool mass).
         robot_instance: the robot's model instance in `plant` (if several).
         period: sampling period [s] (default: the plant's time step).
@@ -100,17 +104,170 @@ class WristForceSensor(LeafSystem):
                 "one-step-old reading itself)"
             )
         self.task = task
-        model = task.model
+        self.filter_time_constant = float(
+            as_gain("filter_time_constant", filter_time_constant, 1)[0]
+        )
+        self.noise_stddev = float(as_gain("noise_stddev", noise_stddev, 1)[0])
+        self.seed = int(seed)
+        self.period = float(
+            check_positive("period", plant.time_step() if period is None else period, 1)[0]
+        )
+        if int(delay_steps) != delay_steps or delay_steps < 0:
+            raise InputError(f"delay_steps must be a whole number >= 0, got {delay_steps}")
+        self.delay_steps = int(delay_steps)
+        if tare_time is not None and not (np.isfinite(tare_time) and tare_time >= 0):
+            raise InputError(f"tare_time must be None or a time >= 0 s, got {tare_time}")
+        self.tare_time = tare_time
+
+        builder = DiagramBuilder()
         args = (SENSOR_JOINT,) if robot_instance is None else (SENSOR_JOINT, robot_instance)
-        self._joint_index = int(plant.GetJointByName(*args).index())
+        weld = builder.AddNamedSystem("weld", WeldReaction(plant, plant.GetJointByName(*args)))
+        output = builder.AddNamedSystem("output", SensorOutput(task, tare_time))
+        q_default = (
+            plant.GetDefaultPositions()
+            if robot_instance is None
+            else plant.GetDefaultPositions(robot_instance)
+        )
+        hold = builder.AddNamedSystem("hold", self._hold(output.rest_reading(q_default)))
+        reading = weld.get_output_port()
+        if self.noise_stddev > 0:
+            noise = builder.AddNamedSystem(
+                "noise", SeededNoise(6, self.period, self.noise_stddev, self.seed)
+            )
+            total = builder.AddNamedSystem("noisy", Adder(2, 6))
+            builder.Connect(reading, total.get_input_port(0))
+            builder.Connect(noise.get_output_port(), total.get_input_port(1))
+            reading = total.get_output_port()
+        builder.Connect(reading, hold.get_input_port())
+        builder.Connect(hold.get_output_port(), output.get_input_port_reading())
+        builder.ExportInput(weld.get_input_port(), "reaction_forces")
+        builder.ExportInput(output.get_input_port_estimated_state(), "estimated_state")
+        builder.ExportOutput(output.get_output_port_measured_force(), "measured_force")
+        builder.ExportOutput(output.get_output_port_wrench(), "wrench")
+        builder.BuildInto(self)
+
+    def _hold(self, rest: np.ndarray) -> LinearSystem:
+        """The sample-and-hold, low-pass and delay line: state [r_0; ...; r_d] (6 each),
+        r_0 <- r_0 + alpha (u - r_0), r_i <- r_(i-1), output r_d."""
+        alpha = (
+            -np.expm1(-self.period / self.filter_time_constant)
+            if self.filter_time_constant > 0
+            else 1.0
+        )
+        d, eye = self.delay_steps, np.eye(6)
+        A = np.kron(np.eye(d + 1, k=-1), eye)
+        A[:6, :6] = (1.0 - alpha) * eye
+        B = np.vstack([alpha * eye, np.zeros((6 * d, 6))])
+        C = np.hstack([np.zeros((6, 6 * d)), eye])
+        hold = LinearSystem(A, B, C, np.zeros((6, 6)), time_period=self.period)
+        hold.configure_default_state(np.tile(rest, d + 1))
+        return hold
+
+    def get_input_port_reaction_forces(self):
+        return self.GetInputPort("reaction_forces")
+
+    def get_input_port_estimated_state(self):
+        return self.GetInputPort("estimated_state")
+
+    def get_output_port_measured_force(self):
+        return self.GetOutputPort("measured_force")
+
+    def get_output_port_wrench(self):
+        return self.GetOutputPort("wrench")
+
+
+class WeldReaction(LeafSystem):
+    """The reaction force of one joint of a plant, [torque; force] in its child frame Jc.
+
+    .. pydrake_system::
+
+        name: WeldReaction
+        input_ports:
+        - reaction_forces
+        output_ports:
+        - reading
+    """
+
+    def __init__(self, plant: MultibodyPlant, joint):
+        super().__init__()
+        self._index = int(joint.index())
+        self._input = self.DeclareAbstractInputPort(
+            "reaction_forces", plant.get_reaction_forces_output_port().Allocate()
+        )
+        self._output = self.DeclareVectorOutputPort(
+            "reading",
+            6,
+            self._CalcReading,
+            prerequisites_of_calc={self.input_port_ticket(self._input.get_index())},
+        )
+
+    def get_input_port(self):
+        return self._input
+
+    def get_output_port(self):
+        return self._output
+
+    def _CalcReading(self, context: Context, output: BasicVector):
+        output.SetFromVector(self._input.Eval(context)[self._index].get_coeffs())
+
+
+class SeededNoise(LeafSystem):
+    """Zero-mean Gaussian noise, a new sample every `period`, drawn from (`seed`,
+    sample index): the same run gives the same noise, with no state.
+
+    .. pydrake_system::
+
+        name: SeededNoise
+        output_ports:
+        - noise
+    """
+
+    def __init__(self, size: int, period: float, stddev: float, seed: int):
+        super().__init__()
+        self._size, self._period, self._stddev, self._seed = size, period, stddev, seed
+        self._output = self.DeclareVectorOutputPort(
+            "noise", size, self._CalcNoise, prerequisites_of_calc={self.time_ticket()}
+        )
+
+    def get_output_port(self):
+        return self._output
+
+    def _CalcNoise(self, context: Context, output: BasicVector):
+        step = int(round(context.get_time() / self._period))
+        rng = np.random.default_rng((self._seed, step))
+        output.SetFromVector(rng.normal(0.0, self._stddev, self._size))
+
+
+class SensorOutput(LeafSystem):
+    """The held weld reading as the wrench the tool exerts on the environment.
+
+    The tool is rigid: its tip, its centre of mass and the sensor frame Jc
+    keep fixed offsets in Jc, so the wrench at the tip is a constant 6x6 map
+    of the reading plus a 6x3 map of the weight, both in Jc, then one
+    rotation to world at the estimated pose; the task force f follows from
+    `TaskSpace.task_force`. With `tare_time`, the wrench reported at that
+    time becomes the zero (a one-shot event: before it, nothing changes).
+
+    .. pydrake_system::
+
+        name: SensorOutput
+        input_ports:
+        - reading
+        - estimated_state
+        output_ports:
+        - measured_force
+        - wrench
+    """
+
+    def __init__(self, task: TaskSpace, tare_time: float | None):
+        super().__init__()
+        self.task = task
+        model = task.model
         sensor_joint = model.GetJointByName(SENSOR_JOINT)
         self._sensor_frame = sensor_joint.frame_on_child()
         tool = sensor_joint.child_body()
         tool_inertia = tool.default_spatial_inertia()
         self._weight_W = tool_inertia.get_mass() * model.gravity_field().gravity_vector()
-        # The tool is rigid: its tip, its centre of mass and the sensor frame Jc
-        # keep fixed offsets in Jc, so the wrench at the tip is a constant
-        # linear map of the reading and of the weight, both in Jc.
         self._model_context = model.CreateDefaultContext()
         X_JcTip = model.GetFrameByName(task.frame_name).CalcPose(
             self._model_context, self._sensor_frame
@@ -127,65 +284,23 @@ class WristForceSensor(LeafSystem):
             [[np.eye(3), _skew(p_TipJc)], [np.zeros((3, 3)), np.eye(3)]]
         )
         self._weight_to_tip = np.vstack([_skew(p_TipCm), np.eye(3)])
-        # The reaction of a tool at rest in free space holds its weight:
-        # reaction_to_tip F + weight_to_tip w = 0, so F = -tip_to_reaction w.
-        self._rest_reading = -np.linalg.solve(self._reaction_to_tip, self._weight_to_tip)
-        self._n = model.num_velocities()
-
-        self._reaction_forces = self.DeclareAbstractInputPort(
-            "reaction_forces", plant.get_reaction_forces_output_port().Allocate()
+        self._reading = self.DeclareVectorInputPort("reading", 6)
+        self._estimated_state = self.DeclareVectorInputPort(
+            "estimated_state", 2 * model.num_velocities()
         )
-        self._estimated_state = self.DeclareVectorInputPort("estimated_state", 2 * self._n)
-
-        self.filter_time_constant = float(
-            as_gain("filter_time_constant", filter_time_constant, 1)[0]
-        )
-        self.noise_stddev = float(as_gain("noise_stddev", noise_stddev, 1)[0])
-        self.seed = int(seed)
-        self.period = float(
-            check_positive("period", plant.time_step() if period is None else period, 1)[0]
-        )
-        if int(delay_steps) != delay_steps or delay_steps < 0:
-            raise InputError(f"delay_steps must be a whole number >= 0, got {delay_steps}")
-        self.delay_steps = int(delay_steps)
-        if tare_time is not None and not (np.isfinite(tare_time) and tare_time >= 0):
-            raise InputError(f"tare_time must be None or a time >= 0 s, got {tare_time}")
-        self.tare_time = tare_time
-        self._alpha = (
-            -np.expm1(-self.period / self.filter_time_constant)
-            if self.filter_time_constant > 0
-            else 1.0
-        )
-        # [newest filtered reading, ..., the reading delay_steps periods old], in Jc;
-        # by default the reading at rest at the plant's default pose.
-        q_default = (
-            plant.GetDefaultPositions()
-            if robot_instance is None
-            else plant.GetDefaultPositions(robot_instance)
-        )
-        model.SetPositions(self._model_context, q_default)
-        R_WJc = self._sensor_frame.CalcRotationMatrixInWorld(self._model_context).matrix()
-        rest = self._rest_reading @ (self._weight_W @ R_WJc)
-        self._readings = self.DeclareDiscreteState(np.tile(rest, self.delay_steps + 1))
-        self._tare = self.DeclareDiscreteState(7)  # [zero offset at the tip in Jc; 1 once tared]
-        self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._UpdateReading)
-        self.DeclareInitializationDiscreteUpdateEvent(self._InitializeReading)
-        output_tickets = {
-            self.xd_ticket(),
-            self.input_port_ticket(self._estimated_state.get_index()),
-        }
+        self._tare = self.DeclareDiscreteState(6)  # the zero, at the tip in Jc
+        if tare_time is not None:
+            self.DeclarePeriodicDiscreteUpdateEvent(_NEVER, tare_time, self._Tare)
+        tickets = {self.all_input_ports_ticket(), self.xd_ticket()}
         self._measured_force = self.DeclareVectorOutputPort(
-            "measured_force",
-            task.num_axes,
-            self._CalcMeasuredForce,
-            prerequisites_of_calc=output_tickets,
+            "measured_force", task.num_axes, self._CalcMeasuredForce, prerequisites_of_calc=tickets
         )
         self._wrench = self.DeclareVectorOutputPort(
-            "wrench", 6, self._CalcWrench, prerequisites_of_calc=output_tickets
+            "wrench", 6, self._CalcWrench, prerequisites_of_calc=tickets
         )
 
-    def get_input_port_reaction_forces(self):
-        return self._reaction_forces
+    def get_input_port_reading(self):
+        return self._reading
 
     def get_input_port_estimated_state(self):
         return self._estimated_state
@@ -196,22 +311,29 @@ class WristForceSensor(LeafSystem):
     def get_output_port_wrench(self):
         return self._wrench
 
-    def _rotation(self, context: Context) -> np.ndarray:
-        """Returns R_WJc at the estimated state (set into the model context)."""
-        eval_state_into(self, context, self._estimated_state, self.task.model, self._model_context)
-        return self._sensor_frame.CalcRotationMatrixInWorld(self._model_context).matrix()
+    def rest_reading(self, q) -> np.ndarray:
+        """The weld's reading [torque; force] in Jc of the tool at rest in free space
+        at configuration `q`: it holds the tool's weight."""
+        self.task.model.SetPositions(self._model_context, q)
+        R_WJc = self._sensor_frame.CalcRotationMatrixInWorld(self._model_context).matrix()
+        return -np.linalg.solve(
+            self._reaction_to_tip, self._weight_to_tip @ (self._weight_W @ R_WJc)
+        )
 
-    def _tip_wrench_Jc(self, reading_Jc: np.ndarray, R_WJc: np.ndarray) -> np.ndarray:
-        """Returns [torque; force] at the tip in Jc that the tool exerts on the
-        environment, for the weld reading `reading_Jc` at orientation `R_WJc`."""
-        return self._reaction_to_tip @ reading_Jc + self._weight_to_tip @ (self._weight_W @ R_WJc)
+    def _tip_wrench_Jc(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
+        """Returns ([torque; force] at the tip in Jc before the tare, R_WJc)."""
+        model = self.task.model
+        eval_state_into(self, context, self._estimated_state, model, self._model_context)
+        R_WJc = self._sensor_frame.CalcRotationMatrixInWorld(self._model_context).matrix()
+        reading = self._reading.Eval(context)
+        return self._reaction_to_tip @ reading + self._weight_to_tip @ (
+            self._weight_W @ R_WJc
+        ), R_WJc
 
     def _environment_wrench(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
         """Returns (torque_W, force_W) that the tool exerts on the environment, at the tip."""
-        R_WJc = self._rotation(context)
-        state = context.get_discrete_state(self._readings).get_value()
-        tare = context.get_discrete_state(self._tare).get_value()
-        wrench_Jc = self._tip_wrench_Jc(state[-6:], R_WJc) - tare[:6]
+        wrench_Jc, R_WJc = self._tip_wrench_Jc(context)
+        wrench_Jc = wrench_Jc - context.get_discrete_state(self._tare).get_value()
         torque_W, force_W = wrench_Jc.reshape(2, 3) @ R_WJc.T
         return torque_W, force_W
 
@@ -226,26 +348,5 @@ class WristForceSensor(LeafSystem):
         torque_W, force_W = self._environment_wrench(context)
         output.SetFromVector(np.concatenate([torque_W, force_W]))
 
-    def _InitializeReading(self, context: Context, discrete_state):
-        rest = self._rest_reading @ (self._weight_W @ self._rotation(context))
-        discrete_state.set_value(self._readings, np.tile(rest, self.delay_steps + 1))
-
-    def _UpdateReading(self, context: Context, discrete_state):
-        reading = self._reaction_forces.Eval(context)[self._joint_index].get_coeffs()
-        if self.noise_stddev > 0:
-            step = int(round(context.get_time() / self.period))
-            rng = np.random.default_rng((self.seed, step))
-            reading = reading + rng.normal(0.0, self.noise_stddev, reading.size)
-        fifo = context.get_discrete_state(self._readings).get_value()
-        newest = fifo[:6]
-        newest = newest + self._alpha * (reading - newest)
-        discrete_state.set_value(self._readings, np.concatenate([newest, fifo[:-6]]))
-        tare = context.get_discrete_state(self._tare).get_value()
-        if (
-            self.tare_time is not None
-            and tare[-1] == 0.0
-            and context.get_time() >= self.tare_time - 1e-12
-        ):
-            # Zero the reading this sample reports (the output's, at the current pose).
-            offset = self._tip_wrench_Jc(fifo[-6:], self._rotation(context))
-            discrete_state.set_value(self._tare, np.concatenate([offset, [1.0]]))
+    def _Tare(self, context: Context, discrete_state):
+        discrete_state.set_value(self._tare, self._tip_wrench_Jc(context)[0])
