@@ -9,6 +9,7 @@ from pydrake.multibody.plant import ContactResults, MultibodyPlant
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from drake_control.config import SCENARIOS
+from drake_control.kinematics import ANGLE_AXES, wrap_angle
 
 FORCE_TOLERANCE = 0.05
 """Relative band around the force reference that counts as reached."""
@@ -110,6 +111,12 @@ class Result:
     """In force scenarios, the pose trajectory x_d (before 7.50's x_c is added)."""
     family: str = ""
     """"joint", "task" or "force": the section of the chapter the law belongs to."""
+    effort_limits: np.ndarray | None = None
+    """The plant's effort limit of each actuator [N m] (n,), for the saturation metric."""
+    control_period: float = 0.0
+    """The controller's sampling period [s] (the plant's step when it runs every step)."""
+    force_reference: float = 0.0
+    """The commanded contact force [N] along the wall's normal, in force scenarios."""
 
     @property
     def force_axis(self) -> int | None:
@@ -170,7 +177,7 @@ def _poses(task, q: np.ndarray) -> np.ndarray:
 
 def make_result(scenario, context: Context, wall_time: float) -> Result:
     """Collects the loggers of `scenario` at the end of a run into a Result."""
-    task = scenario.task
+    task, plant, config = scenario.task, scenario.plant, scenario.config
     n = scenario.q0.size
     m = task.num_axes
     state_log = scenario.loggers["state"].FindLog(context)
@@ -205,9 +212,17 @@ def make_result(scenario, context: Context, wall_time: float) -> Result:
         metrics={},
         axes=task.axes,
         x_trajectory=_log(scenario, "trajectory_pose", context),
-        family=SCENARIOS[scenario.config.controller].family,
+        family=SCENARIOS[config.controller].family,
+        effort_limits=plant.GetEffortUpperLimits()[
+            [
+                int(plant.get_joint_actuator(a).input_start())
+                for a in plant.GetJointActuatorIndices(scenario.robot_instance)
+            ]
+        ],
+        control_period=config.control_period or config.time_step,
+        force_reference=config.force_reference,
     )
-    result.metrics = compute_metrics(result, scenario)
+    result.metrics = compute_metrics(result)
     result.metrics["wall_time_s"] = wall_time
     result.metrics["real_time_factor"] = t[-1] / wall_time if wall_time > 0 else float("inf")
     return result
@@ -259,10 +274,9 @@ def actuation_metrics(actuation: np.ndarray, period: float) -> dict[str, float]:
     }
 
 
-def compute_metrics(result: Result, scenario) -> dict[str, float]:
-    """Returns the metrics of `result`: errors, torques, saturation, forces."""
-    task = scenario.task
-    plant, instance = scenario.plant, scenario.robot_instance
+def compute_metrics(result: Result) -> dict[str, float]:
+    """Returns the metrics of `result` (from the Result alone): errors, torques,
+    saturation, step-to-step behaviour, forces."""
     metrics: dict[str, float] = {}
     valid = np.all(np.isfinite(result.q_desired), axis=1)
     metrics["unreachable_reference_samples"] = float(np.count_nonzero(~valid))
@@ -270,8 +284,9 @@ def compute_metrics(result: Result, scenario) -> dict[str, float]:
     metrics["rms_joint_error_rad"] = float(_rms(joint_error))
     metrics["max_joint_error_rad"] = float(joint_error.max()) if joint_error.size else 0.0
 
-    pose_error = task.pose_error(result.x_desired, result.x)
-    is_angle = np.array([a in ("phi", "theta", "psi") for a in task.axes])
+    is_angle = np.array([a in ANGLE_AXES for a in result.axes], bool)
+    pose_error = np.subtract(result.x_desired, result.x)
+    pose_error[:, is_angle] = wrap_angle(pose_error[:, is_angle])
     position_error = np.linalg.norm(pose_error[:, ~is_angle], axis=1) * 1e3
     metrics["rms_position_error_mm"] = float(_rms(position_error))
     metrics["max_position_error_mm"] = float(position_error.max())
@@ -280,31 +295,25 @@ def compute_metrics(result: Result, scenario) -> dict[str, float]:
         metrics["rms_orientation_error_deg"] = float(_rms(angle_error))
         metrics["max_orientation_error_deg"] = float(angle_error.max())
 
-    limits = plant.GetEffortUpperLimits()[
-        [
-            int(plant.get_joint_actuator(a).input_start())
-            for a in plant.GetJointActuatorIndices(instance)
-        ]
-    ]
     metrics["max_abs_actuation"] = float(np.abs(result.actuation).max())
+    limits = np.inf if result.effort_limits is None else result.effort_limits
     saturated = np.any(np.abs(result.actuation) >= limits * (1 - 1e-9), axis=1)
     metrics["saturation_fraction"] = float(np.mean(saturated))
     # Step-to-step behaviour over the steady window, one sample per control period.
-    config = scenario.config
-    stride = max(1, round((config.control_period or config.time_step) / config.time_step))
+    sample = result.t[1] - result.t[0] if result.t.size > 1 else result.control_period
+    stride = max(1, round(result.control_period / sample)) if result.control_period else 1
     steady = result.t >= result.t[-1] - STEADY_WINDOW
-    metrics.update(actuation_metrics(result.actuation[steady][::stride], stride * config.time_step))
+    metrics.update(actuation_metrics(result.actuation[steady][::stride], stride * sample))
 
     if result.family == "force":
-        metrics.update(_force_metrics(result, scenario, stride))
+        metrics.update(_force_metrics(result, stride))
     return metrics
 
 
-def _force_metrics(result: Result, scenario, stride: int) -> dict[str, float]:
-    config, task = scenario.config, scenario.task
+def _force_metrics(result: Result, stride: int) -> dict[str, float]:
     normal = result.force_axis
     steady = result.t >= result.t[-1] - STEADY_WINDOW
-    reference = config.force_reference
+    reference = result.force_reference
     contact = result.force_contact[:, 0]
     mean_contact = float(np.mean(contact[steady]))
     metrics = {
@@ -321,7 +330,7 @@ def _force_metrics(result: Result, scenario, stride: int) -> dict[str, float]:
     reached = abs(mean_contact - reference) <= FORCE_TOLERANCE * max(abs(reference), 1e-9)
     metrics["force_reached"] = float(reached)
     if result.x_trajectory is not None:
-        tangential = [i for i, a in enumerate(task.axes) if a in ("y", "z") and i != normal]
+        tangential = [i for i, a in enumerate(result.axes) if a in ("y", "z") and i != normal]
         error = np.linalg.norm(result.x_trajectory[:, tangential] - result.x[:, tangential], axis=1)
         metrics["rms_tangential_error_mm"] = float(_rms(error)) * 1e3
         metrics["max_tangential_error_mm"] = float(error.max()) * 1e3

@@ -1,0 +1,189 @@
+"""Benchmark section: task and force scenarios, the closed loop against the plant alone."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from harness import (
+    ROBOT,
+    Settings,
+    add_scene,
+    alternate,
+    breakdown,
+    fast_simulate,
+    median,
+    run_loop,
+    spread,
+    us_per_eval,
+)
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import (
+    TrajectorySource,
+    VectorLogSink,
+)
+from pydrake.trajectories import PiecewisePolynomial
+
+from drake_control import (
+    build_scenario,
+    load_scenario,
+    simulate,
+)
+
+# --------------------------------------------------------------------------
+# Sections: task-space and force scenarios
+
+
+def _replay_loop(scenario, actuation: np.ndarray, shift: int):
+    """The scenario's scene alone, driven open loop by the recorded actuation, held
+    over each step (step j applies logged sample j + shift); with a state logger."""
+    config = scenario.config
+    builder = DiagramBuilder()
+    plant, instance = add_scene(builder, config.wall, config.payload_mass, config.time_step)
+    samples = actuation[shift:]
+    samples = np.vstack([samples, samples[-1:]])
+    breaks = (np.arange(samples.shape[0] + 1) - 0.5) * config.time_step
+    breaks[0] = -1.0
+    table = np.hstack([samples.T, samples.T[:, -1:]])
+    source = builder.AddSystem(TrajectorySource(PiecewisePolynomial.ZeroOrderHold(breaks, table)))
+    builder.Connect(source.get_output_port(), plant.get_actuation_input_port(instance))
+    state_port = plant.get_state_output_port(instance)
+    logger = builder.AddSystem(VectorLogSink(state_port.size(), config.time_step))
+    builder.Connect(state_port, logger.get_input_port())
+    return builder.Build(), plant, instance, logger
+
+
+def _replay_deviation(replay, scenario, result, duration) -> float:
+    diagram, plant, instance, logger = replay
+    _, _, context = run_loop(diagram, plant, instance, scenario.q0, duration)
+    log = logger.FindLog(context)
+    n = scenario.q0.size
+    q = log.data().T[:, :n]
+    k = min(q.shape[0], result.q.shape[0]) - 1  # the last sample's step is not logged
+    return float(np.abs(q[:k] - result.q[:k]).max()) if k > 0 else float("nan")
+
+
+def _controller_inputs(scenario) -> dict[str, np.ndarray]:
+    """Representative inputs near the start pose: a small error, a small motion."""
+    task, model = scenario.task, scenario.controller_model
+    context = model.CreateDefaultContext()
+    model.SetPositions(context, scenario.q0)
+    x = task.pose(context)
+    m, n = x.size, scenario.q0.size
+    force = np.zeros(m)
+    force[list(task.axes).index("x")] = 10.0
+    return {
+        "estimated_state": np.concatenate([scenario.q0, np.full(n, 0.05)]),
+        "desired_pose": x + 0.01,
+        "desired_velocity": np.full(m, 0.02),
+        "desired_acceleration": np.full(m, 0.1),
+        "measured_force": force,
+    }
+
+
+def bench_scenario(name: str, settings: Settings, **config_overrides) -> dict:
+    overrides = {"robot": ROBOT, **config_overrides}
+    if settings.scenario_duration is not None:
+        overrides["duration"] = settings.scenario_duration
+    config = load_scenario(name, **overrides)
+    scenario = build_scenario(config)
+    duration = config.duration
+    steps = round(duration / config.time_step)
+
+    # A full simulate(): the Result to replay, and the user-facing call time.
+    start = time.perf_counter()
+    result = simulate(scenario)
+    simulate_call = time.perf_counter() - start
+
+    # The plant alone: the recorded actuation, open loop. Choose the alignment of
+    # the log with the steps that reproduces the closed loop (checked below).
+    shift = min(
+        (1, 0),
+        key=lambda s: _replay_deviation(
+            _replay_loop(scenario, result.actuation, s), scenario, result, min(0.05, duration)
+        ),
+    )
+    replay = _replay_loop(scenario, result.actuation, shift)
+    deviation = _replay_deviation(replay, scenario, result, duration)
+
+    def run_replay():
+        diagram, plant, instance, _ = replay
+        return run_loop(diagram, plant, instance, scenario.q0, duration)[0]
+
+    times, cpu = alternate(
+        {"closed_loop": lambda: fast_simulate(scenario), "plant_alone": run_replay},
+        settings.scenario_repeats,
+    )
+    closed, plant = median(times["closed_loop"]), median(times["plant_alone"])
+    closed_cpu, plant_cpu = median(cpu["closed_loop"]), median(cpu["plant_alone"])
+    inputs = _controller_inputs(scenario)
+    eval_us = us_per_eval(scenario.controller, inputs, settings.eval_calls)
+    return {
+        "controller": type(scenario.controller).__name__,
+        "simulated_s": duration,
+        "steps": steps,
+        "us_per_eval": eval_us,
+        "closed_loop_s": times["closed_loop"],
+        "plant_alone_s": times["plant_alone"],
+        "closed_loop_median_s": closed,
+        "plant_alone_median_s": plant,
+        "ratio_to_plant": closed / plant,
+        "real_time_factor": duration / closed,
+        "plant_real_time_factor": duration / plant,
+        "plant_share": plant / closed,
+        "closed_loop_spread": spread(times["closed_loop"]),
+        "plant_alone_spread": spread(times["plant_alone"]),
+        "closed_loop_cpu_median_s": closed_cpu,
+        "plant_alone_cpu_median_s": plant_cpu,
+        "cpu_ratio_to_plant": closed_cpu / plant_cpu,
+        "cpu_real_time_factor": duration / closed_cpu,
+        "cpu_plant_share": plant_cpu / closed_cpu,
+        "extra_us_per_step": (closed - plant) / steps * 1e6,
+        "replay_max_position_deviation_rad": deviation,
+        "replay_log_shift": shift,
+        "simulate_call_s": simulate_call,
+        "simulate_wall_time_s": result.metrics["wall_time_s"],
+        "make_result_s": simulate_call - result.metrics["wall_time_s"],
+        "contact_fraction": float(np.mean(np.linalg.norm(result.force_contact, axis=1) > 1e-6)),
+        "breakdown": breakdown(config, steps, closed),
+    }
+
+
+def print_scenarios(title: str, results: dict, force: bool):
+    print(f"\n== {title}")
+    print(
+        f"{'scenario':24} {'sim [s]':>7} {'loop [s]':>8} {'plant [s]':>9} {'loop/plant':>10} "
+        f"{'RTF':>5} {'(CPU)':>5} {'plant RTF':>9} {'plant %':>7} {'us/eval':>7} {'+us/step':>8}"
+    )
+    for name, r in results.items():
+        print(
+            f"{name:24} {r['simulated_s']:7.2f} {r['closed_loop_median_s']:8.3f} "
+            f"{r['plant_alone_median_s']:9.3f} {r['ratio_to_plant']:10.2f} "
+            f"{r['real_time_factor']:5.2f} {r['cpu_real_time_factor']:5.2f} "
+            f"{r['plant_real_time_factor']:9.2f} {100 * r['plant_share']:6.1f}% "
+            f"{r['us_per_eval']:7.1f} {r['extra_us_per_step']:8.1f}"
+        )
+    print(
+        "  loop: the scenario's diagram through simulate() (controller, references, sensor, "
+        "loggers, monitor); plant: the same scene driven open loop by the loop's recorded "
+        "actuation (replay deviation below); us/eval: one evaluation of the controller's "
+        "actuation on fixed inputs."
+    )
+    for name, r in results.items():
+        b = r["breakdown"]
+        print(
+            f"  {name}: replay max |dq| = {r['replay_max_position_deviation_rad']:.1e} rad, "
+            f"contact in {100 * r['contact_fraction']:.0f}% of samples; simulate() call "
+            f"{r['simulate_call_s']:.2f} s of which make_result {r['make_result_s']:.2f} s"
+        )
+        print(
+            f"    profiled (cProfile): library Python {b['python_us_per_step']:.0f} us/step = "
+            f"{100 * b['python_share']:.0f}% of the loop ({b['wrapped_calls_per_step']:.0f} "
+            f"calls/step; profiled loop {b['instrumented_wall_s']:.3f} s vs "
+            f"{b['uninstrumented_wall_s']:.3f} s); top exclusive:"
+        )
+        for row in b["top"][: 8 if force else 5]:
+            print(
+                f"      {row['us_per_step']:7.1f} us/step {100 * row['share_of_loop']:5.1f}%  "
+                f"{row['calls_per_step']:4.1f}x  {row['function']}"
+            )
