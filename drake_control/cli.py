@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import os
 import sys
 from collections.abc import Sequence
@@ -102,8 +103,8 @@ def _overrides(args) -> dict:
             raise UsageError(f"unknown robot {args.robot!r}; valid robots: {', '.join(ROBOTS)}")
         overrides["robot"] = args.robot
     if args.duration is not None:
-        if not args.duration > 0 or args.duration != args.duration:
-            raise UsageError(f"--duration must be > 0 s, got {args.duration}")
+        if not (math.isfinite(args.duration) and args.duration > 0):
+            raise UsageError(f"--duration must be a finite time > 0 s, got {args.duration}")
         overrides["duration"] = args.duration
     return overrides
 

@@ -10,6 +10,7 @@ import dataclasses
 from collections.abc import Callable
 
 import numpy as np
+import yaml
 from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
 
 from drake_control import laws
@@ -299,21 +300,28 @@ def load_scenario(name: str, **overrides) -> ScenarioConfig:
 def load_scenario_file(filename: str) -> ScenarioConfig:
     """Loads a ScenarioConfig from a YAML file (`yaml_load_typed`).
 
-    Fields the file leaves out keep their defaults. An unknown key or a value
-    of the wrong type is a ValueError that names the key.
+    Fields the file leaves out keep their defaults. A file that cannot be
+    read, is not YAML, has an unknown key or a value of the wrong type is an
+    InputError that names the file and, where it can, the key.
     """
+    try:
+        raw = yaml_load(filename=filename)
+    except OSError as error:
+        raise InputError(f"{filename}: cannot be read ({error.strerror or error})") from error
+    except yaml.YAMLError as error:
+        raise InputError(f"{filename}: not valid YAML: {' '.join(str(error).split())}") from error
+    if not isinstance(raw, dict):
+        raise InputError(f"{filename}: the YAML must be a mapping of ScenarioConfig keys")
     try:
         config = yaml_load_typed(schema=ScenarioConfig, filename=filename)
     except (RuntimeError, ValueError, TypeError) as error:
-        raise InputError(f"{filename}: {_yaml_culprit(filename)}{error}") from error
+        raise InputError(f"{filename}: {_yaml_culprit(raw)}{error}") from error
     return validate(config)
 
 
-def _yaml_culprit(filename: str) -> str:
-    """Returns "key 'K': " for the first top-level key of `filename` that fails alone."""
-    raw = yaml_load(filename=filename)
-    if not isinstance(raw, dict):
-        return ""
+def _yaml_culprit(raw: dict) -> str:
+    """Returns "key 'K': " for the first top-level key of the YAML mapping `raw`
+    that fails alone."""
     for key, value in raw.items():
         try:
             yaml_load_typed(schema=ScenarioConfig, data=yaml_dump({key: value}))

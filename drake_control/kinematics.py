@@ -224,6 +224,7 @@ class TaskSpace:
         self.axes = check_axes(axes)
         self.num_axes = len(self.axes)
         self.singularity_tolerance = float(singularity_tolerance)
+        self._theta = self.axes.index("theta") if "theta" in self.axes else None
         self._frame = model.GetFrameByName(frame)
         self._world = model.world_frame()
         self._rows = np.array([AXES.index(a) for a in self.axes])
@@ -315,6 +316,19 @@ class TaskSpace:
 
     # -- Operations on pose vectors -----------------------------------------
 
+    def check_pose_angles(self, x: np.ndarray, what: str):
+        """Raises AngleSingularityError, naming `what`, if the pose `x` (m) has
+        |cos(theta)| below `singularity_tolerance` (a non-finite theta passes:
+        the caller's finiteness check names it)."""
+        if self._theta is None:
+            return
+        theta = float(x[self._theta])
+        if math.isfinite(theta) and abs(math.cos(theta)) < self.singularity_tolerance:
+            raise AngleSingularityError(
+                f"{what} has theta = {theta:+.6f} rad, where the pose angles are singular "
+                f"(cos(theta) ~ 0); choose an orientation away from theta = +-pi/2"
+            )
+
     def pose_error(self, x_r: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Returns x~ = x_r - x (eq. 7.21) with angle components wrapped to (-pi, pi].
 
@@ -349,13 +363,7 @@ class TaskSpace:
             raise InputError(f"x_r must be {self.num_axes} finite numbers {self.axes}, got {x_r}")
         lower, upper = model.GetPositionLowerLimits(), model.GetPositionUpperLimits()
         q = np.clip(np.asarray(q_guess, dtype=float), lower, upper)
-        if "theta" in self.axes:
-            theta = x_r[self.axes.index("theta")]
-            if abs(np.cos(theta)) < self.singularity_tolerance:
-                raise AngleSingularityError(
-                    f"the IK target has theta = {theta:+.6f} rad, where the pose angles "
-                    f"are singular (cos(theta) ~ 0); choose an orientation away from it"
-                )
+        self.check_pose_angles(x_r, "the IK target")
 
         def evaluate(q):
             model.SetPositions(context, q)

@@ -7,15 +7,19 @@ derivatives (the inputs x_r, x'_r, x''_r of eqs. 7.38-7.40). Paths compose:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence as SequenceOf
 
 import numpy as np
 from pydrake.polynomial import Polynomial
-from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_control.errors import InputError
+
+KNOT_SPACING = 0.005
+"""[s] Longest piece of a non-polynomial path played as quintic pieces."""
 
 
 def _vector(name: str, value, size: int | None = None) -> np.ndarray:
@@ -75,13 +79,24 @@ def force_ramp(force, ramp_time: float) -> PiecewisePolynomial:
     return joint_trajectory([np.zeros_like(force), force], ramp_time)
 
 
+def _quintic_coefficients(x0, v0, a0, x1, v1, a1, T: float) -> np.ndarray:
+    """Returns the (m, 6) coefficients in t of the quintic with position, velocity
+    and acceleration (x0, v0, a0) at t = 0 and (x1, v1, a1) at t = T."""
+    x0, v0, a0, x1, v1, a1 = (np.asarray(a, dtype=float) for a in (x0, v0, a0, x1, v1, a1))
+    d0 = x1 - (x0 + v0 * T + a0 * T**2 / 2)
+    d1 = v1 - (v0 + a0 * T)
+    d2 = a1 - a0
+    c3 = (10 * d0 - 4 * d1 * T + d2 * T**2 / 2) / T**3
+    c4 = (-15 * d0 + 7 * d1 * T - d2 * T**2) / T**4
+    c5 = (6 * d0 - 3 * d1 * T + d2 * T**2 / 2) / T**5
+    return np.stack([x0, v0, a0 / 2, c3, c4, c5], axis=1)
+
+
 def _minimum_jerk_coefficients(x0: np.ndarray, delta: np.ndarray, T: float) -> np.ndarray:
     """Returns the (m, 6) coefficients in t of x0 + delta (10 tau^3 - 15 tau^4 + 6 tau^5),
     tau = t / T: at rest (zero velocity and acceleration) at t = 0 and t = T."""
     zero = np.zeros_like(x0)
-    return np.stack(
-        [x0, zero, zero, 10 * delta / T**3, -15 * delta / T**4, 6 * delta / T**5], axis=1
-    )
+    return _quintic_coefficients(x0, zero, zero, x0 + delta, zero, zero, T)
 
 
 def _piecewise_polynomial(pieces) -> PiecewisePolynomial:
@@ -111,10 +126,22 @@ class TaskPath:
         """Returns (x_r, x'_r, x''_r) at time `t` from the path's start."""
         raise NotImplementedError
 
-    def polynomial_pieces(self) -> list | None:
-        """Returns [(duration, (m, k) coefficients in local time)], or None if
-        the path is not piecewise polynomial."""
-        return None
+    def polynomial_pieces(self) -> list:
+        """Returns [(duration, (m, k) coefficients in local time)] of the path.
+
+        A path that is not polynomial is cut into pieces of at most
+        `KNOT_SPACING`, each the quintic that matches x_r, x'_r and x''_r
+        exactly at both of its ends (twice continuously differentiable;
+        within about 1e-9 m of the circle of the scenarios).
+        """
+        count = max(1, math.ceil(self.duration / KNOT_SPACING - 1e-9))
+        h = self.duration / count
+        pieces, start = [], self.evaluate(0.0)
+        for k in range(1, count + 1):
+            end = self.evaluate(k * h)
+            pieces.append((h, _quintic_coefficients(*start, *end, h)))
+            start = end
+        return pieces
 
     @property
     def start(self) -> np.ndarray:
@@ -167,7 +194,8 @@ class Circle(TaskPath):
     The circle lies in the plane spanned by the unit directions `u` and `v`
     (vectors of the task axes, orthogonal), with centre ``x0 - radius u``;
     other components are held at their values in `x0`. The phase follows a
-    minimum-jerk profile, so the speed peaks mid-way.
+    minimum-jerk profile, so the speed peaks mid-way. It plays as quintic
+    pieces (`TaskPath.polynomial_pieces`).
     """
 
     def __init__(self, x0, radius: float, u, v, duration: float, turns: float = 1.0):
@@ -211,8 +239,7 @@ class Sequence(TaskPath):
         return segment.evaluate(local)
 
     def polynomial_pieces(self):
-        pieces = [segment.polynomial_pieces() for segment in self._segments]
-        return None if any(p is None for p in pieces) else [p for ps in pieces for p in ps]
+        return [piece for segment in self._segments for piece in segment.polynomial_pieces()]
 
 
 class ReferenceOutputs:
@@ -229,8 +256,12 @@ class ReferenceOutputs:
         return self.GetOutputPort("acceleration")
 
 
-class TaskTrajectorySource(ReferenceOutputs, LeafSystem):
+class TaskTrajectorySource(ReferenceOutputs, Diagram):
     """Outputs a task path's reference pose, velocity and acceleration at time t.
+
+    The path's polynomial pieces play in Drake's C++ ``TrajectorySource``
+    (no Python in the loop); before 0 and after its duration the path's ends
+    are held.
 
     .. pydrake_system::
 
@@ -241,49 +272,12 @@ class TaskTrajectorySource(ReferenceOutputs, LeafSystem):
         - acceleration
 
     Args:
-        path: the TaskPath; t < 0 or t > duration hold its ends.
-    """
-
-    def __init__(self, path: TaskPath):
-        super().__init__()
-        self.path = path
-        self._last_time, self._last = None, None
-        m = path.start.size
-        for order, name in enumerate(("pose", "velocity", "acceleration")):
-            self.DeclareVectorOutputPort(
-                name, m, self._make_calc(order), prerequisites_of_calc={self.time_ticket()}
-            )
-
-    def _evaluate(self, t: float):
-        # The outputs are a pure function of time: remember the last time's
-        # (x, x', x'') so that the three ports evaluate the path once.
-        if self._last_time != t:
-            self._last = self.path.evaluate(min(t, self.path.duration))
-            self._last_time = t
-        return self._last
-
-    def _make_calc(self, order: int):
-        def calc(context: Context, output: BasicVector):
-            output.SetFromVector(self._evaluate(context.get_time())[order])
-
-        return calc
-
-
-class PolynomialTaskSource(ReferenceOutputs, Diagram):
-    """A piecewise-polynomial task path played by Drake's C++ ``TrajectorySource``.
-
-    The same outputs as `TaskTrajectorySource` (pose, velocity, acceleration;
-    the ends held outside [0, duration]), without Python in the loop.
-
-    Args:
-        path: a TaskPath whose `polynomial_pieces` is not None.
+        path: the TaskPath.
     """
 
     def __init__(self, path: TaskPath):
         super().__init__()
         pieces = path.polynomial_pieces()
-        if pieces is None:
-            raise InputError(f"{type(path).__name__} is not piecewise polynomial")
         self.path = path
         m = path.start.size
         if any(duration > 0 for duration, _ in pieces):
@@ -301,8 +295,6 @@ class PolynomialTaskSource(ReferenceOutputs, Diagram):
         builder.BuildInto(self)
 
 
-def task_reference_source(path: TaskPath) -> TaskTrajectorySource | PolynomialTaskSource:
-    """Returns the system that outputs `path`: in C++ where it is piecewise polynomial."""
-    if path.polynomial_pieces() is None:
-        return TaskTrajectorySource(path)
-    return PolynomialTaskSource(path)
+def task_reference_source(path: TaskPath) -> TaskTrajectorySource:
+    """Returns the system that outputs `path` (a `TaskTrajectorySource`)."""
+    return TaskTrajectorySource(path)

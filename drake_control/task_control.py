@@ -10,8 +10,6 @@ gives finite torques, never NaN.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from pydrake.systems.framework import Context, InputPort
 
@@ -21,7 +19,7 @@ from drake_control.controller_base import (
     check_positive,
 )
 from drake_control.errors import InputError
-from drake_control.kinematics import AngleSingularityError, TaskSpace, damped_solve
+from drake_control.kinematics import TaskSpace, damped_solve
 
 
 class _TaskController(ModelBasedController):
@@ -33,7 +31,6 @@ class _TaskController(ModelBasedController):
         super().__init__(task.model)
         self.task = task
         self._m = task.num_axes
-        self._theta = task.axes.index("theta") if "theta" in task.axes else None
         self._desired_pose = self.DeclareVectorInputPort("desired_pose", self._m)
 
     def get_input_port_desired_pose(self) -> InputPort:
@@ -45,17 +42,7 @@ class _TaskController(ModelBasedController):
         Raises AngleSingularityError if x_r has cos(theta) ~ 0.
         """
         x_r = self._desired_pose.Eval(context)  # a non-finite x_r makes u non-finite
-        theta = None if self._theta is None else float(x_r[self._theta])
-        if (
-            theta is not None
-            and math.isfinite(theta)
-            and abs(math.cos(theta)) < self.task.singularity_tolerance
-        ):
-            raise AngleSingularityError(
-                f"{self.get_name()}: input port 'desired_pose' has theta = "
-                f"{theta:+.6f} rad, where the pose angles are singular "
-                f"(cos(theta) ~ 0); choose a reference orientation away from theta = +-pi/2"
-            )
+        self.task.check_pose_angles(x_r, f"{self.get_name()}: input port 'desired_pose'")
         return self.task.pose_error(x_r, x)
 
 

@@ -33,6 +33,9 @@ def test_list_names_every_scenario(capsys):
         (["compare", "everything"], "valid sections: joint, task, force"),
         (["dance"], "invalid choice"),
         (["run", "joint-pd", "--no-meshcat", "--csv", "/no/such/folder/x.csv"], "does not exist"),
+        (["run", "joint-pd", "--duration", "inf", "--no-meshcat"], "--duration"),
+        (["run", "--config", "/no/such/file.yaml", "--no-meshcat"], "cannot be read"),
+        (["run", "--no-meshcat"], "give a scenario NAME"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(argv, needle, capsys):
@@ -99,3 +102,11 @@ def test_a_chattering_run_is_reported_with_its_frequency(tmp_path, capsys):
     assert re.search(r"warning: the actuation chatters: joint \d alternates by .* 500 Hz", err)
     assert main(["run", "force-direct", "--no-meshcat", "--quiet", "--duration", "1.5"]) == 0
     assert "chatters" not in capsys.readouterr().err
+
+
+def test_a_yaml_syntax_error_is_one_line(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("controller: force-direct\nkp: [1, 2\n")
+    assert main(["run", "--config", str(bad), "--no-meshcat"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not valid YAML" in err[0] and str(bad) in err[0]

@@ -17,6 +17,7 @@ from drake_control import (
     load_scenario,
     simulate,
 )
+from drake_control.references import TaskTrajectorySource, task_reference_source
 from drake_control.robot_setups import ROBOT_SETUPS
 
 
@@ -234,38 +235,35 @@ def test_measured_force_port_only_with_force_linearization():
         TaskInverseDynamicsController(task, 1.0, 1.0).get_input_port_measured_force()
 
 
-def test_polynomial_paths_play_the_same_in_cpp_as_in_python():
-    """A piecewise-polynomial path (holds, point-to-point) runs in Drake's C++
-    TrajectorySource; it outputs exactly what the Python source computes."""
-    from drake_control.references import (
-        Circle,
-        Hold,
-        PointToPoint,
-        PolynomialTaskSource,
-        Sequence,
-        TaskTrajectorySource,
-        task_reference_source,
+def _played(source, t: float) -> list[np.ndarray]:
+    context = source.CreateDefaultContext()
+    context.SetTime(t)
+    ports = (
+        source.get_output_port_pose(),
+        source.get_output_port_velocity(),
+        source.get_output_port_acceleration(),
     )
+    return [port.Eval(context) for port in ports]
+
+
+@pytest.mark.parametrize("shape", ["line", "circle"])
+def test_task_paths_play_in_cpp_as_their_exact_definition(shape):
+    """Every task path plays in Drake's C++ TrajectorySource: polynomial paths
+    (holds, point-to-point) as themselves, the circle as quintic pieces that
+    match it at their ends; either way the source outputs x_r, x'_r, x''_r
+    of the path's own definition (TaskPath.evaluate), ends held outside it."""
+    from drake_control.references import Circle, Hold, PointToPoint, Sequence
 
     home, end = np.array([0.5, 0.4, 0.1]), np.array([0.6, 0.2, -0.3])
-    path = Sequence([Hold(home, 0.5), PointToPoint(home, end, 1.5), Hold(end, 0.5)])
-    cpp, python = PolynomialTaskSource(path), TaskTrajectorySource(path)
-    for t in np.linspace(-0.5, 3.5, 41):
-        values = []
-        for system in (cpp, python):
-            context = system.CreateDefaultContext()
-            context.SetTime(t)
-            values.append(
-                [
-                    port.Eval(context)
-                    for port in (
-                        system.get_output_port_pose(),
-                        system.get_output_port_velocity(),
-                        system.get_output_port_acceleration(),
-                    )
-                ]
-            )
-        np.testing.assert_allclose(values[0], values[1], rtol=1e-12, atol=1e-12)
-    assert isinstance(task_reference_source(path), PolynomialTaskSource)
-    circle = Circle(home, 0.05, [1, 0, 0], [0, 1, 0], duration=1.0)
-    assert isinstance(task_reference_source(circle), TaskTrajectorySource)
+    if shape == "line":
+        path = Sequence([Hold(home, 0.5), PointToPoint(home, end, 1.5), Hold(end, 0.5)])
+        tolerance = (1e-12, 1e-12, 1e-11)
+    else:
+        path = Sequence([Hold(home, 0.5), Circle(home, 0.05, [1, 0, 0], [0, 1, 0], duration=1.0)])
+        tolerance = (1e-11, 1e-9, 1e-6)  # [m, m/s, m/s^2] of the pieces' fit
+    source = task_reference_source(path)
+    assert isinstance(source, TaskTrajectorySource)
+    for t in np.linspace(-0.5, path.duration + 0.5, 57):
+        exact = path.evaluate(min(max(t, 0.0), path.duration))
+        for played, expected, tol in zip(_played(source, t), exact, tolerance, strict=True):
+            np.testing.assert_allclose(played, expected, rtol=0, atol=tol)
