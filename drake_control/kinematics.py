@@ -121,58 +121,6 @@ def wrap_angle(angle):
     return np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), 2.0 * np.pi)
 
 
-def _damping_squared(s_min: float, threshold: float, max_damping: float) -> float:
-    """lambda^2 of the damped least-squares inverse: 0 above `threshold`."""
-    if s_min >= threshold:
-        return 0.0
-    return max_damping**2 * (1.0 - (s_min / threshold) ** 2)
-
-
-def damped_inverse(J: np.ndarray, threshold: float, max_damping: float) -> np.ndarray:
-    """Returns the damped least-squares inverse J^T (J J^T + lambda^2 I)^-1.
-
-    lambda is zero while the smallest singular value s_min of J is above
-    `threshold`, so the result is the exact (pseudo-)inverse there; below it
-    lambda^2 = max_damping^2 (1 - (s_min / threshold)^2), which bounds the
-    gain at a singularity to 1 / (2 max_damping) instead of infinity.
-    """
-    U, s, Vt = np.linalg.svd(J, full_matrices=False)
-    damping2 = _damping_squared(s[-1], threshold, max_damping)
-    inverse_s = s / (s * s + damping2) if damping2 > 0 else 1.0 / s
-    return (Vt.T * inverse_s) @ U.T
-
-
-def damped_solve(J: np.ndarray, b: np.ndarray, threshold: float, max_damping: float) -> np.ndarray:
-    """Returns damped_inverse(J, threshold, max_damping) @ b, cheaply.
-
-    Away from singularities a square J takes one inversion: the smallest
-    singular value s_min = 1 / |J^-1|_2 >= 1 / |J^-1|_F, so a Frobenius norm
-    of J^-1 below 1 / threshold proves s_min > threshold without an SVD.
-    Only otherwise (or for a non-square J) is s_min computed and, below the
-    threshold, the damped normal equation solved.
-    """
-    rows, columns = J.shape
-    if rows == columns:
-        try:
-            J_inv = np.linalg.inv(J)
-            entries = J_inv.ravel()
-            if entries.dot(entries) * threshold**2 < 1.0:
-                return J_inv @ b
-        except np.linalg.LinAlgError:
-            pass
-    s_min = np.linalg.svd(J, compute_uv=False)[-1]
-    damping2 = _damping_squared(s_min, threshold, max_damping)
-    if damping2 == 0.0 and rows == columns:
-        return np.linalg.solve(J, b)
-    if rows <= columns:
-        JJt = J @ J.T
-        JJt[np.diag_indices_from(JJt)] += damping2
-        return J.T @ np.linalg.solve(JJt, b)
-    JtJ = J.T @ J
-    JtJ[np.diag_indices_from(JtJ)] += damping2
-    return np.linalg.solve(JtJ, J.T @ b)
-
-
 _ORIGIN = np.zeros(3)
 _KV = JacobianWrtVariable.kV
 
@@ -357,41 +305,84 @@ class TaskSpace:
             ValueError: if the iteration does not reach |x~| < `tolerance`
                 (x_r out of reach, or the guess on the wrong side of a limit).
         """
-        model, context = self.model, self._context
+        x_r = self._ik_target(x_r)
+        q = np.clip(
+            np.asarray(q_guess, dtype=float),
+            self.model.GetPositionLowerLimits(),
+            self.model.GetPositionUpperLimits(),
+        )
+        x, J = self._pose_and_jacobian(q)
+        return self._newton(x_r, q, x, J, tolerance, max_iterations)[0]
+
+    def track_ik(
+        self, x_r: np.ndarray, q_start: Sequence[float], *, tolerance: float = 1e-10
+    ) -> np.ndarray:
+        """Returns the IK of every pose of the (T, m) `x_r`, each from the previous
+        solution (the first from `q_start`), NaN where a pose has no solution.
+
+        The same Newton steps as `solve_ik`, reusing the previous solution's
+        kinematics for the first step of the next pose, and the previous
+        solution for a repeated pose: what a logged reference needs.
+        """
+        out = np.full((len(x_r), self.model.num_positions()), np.nan)
+        q = np.clip(
+            np.asarray(q_start, dtype=float),
+            self.model.GetPositionLowerLimits(),
+            self.model.GetPositionUpperLimits(),
+        )
+        x, J = self._pose_and_jacobian(q)
+        previous = None
+        for k, target in enumerate(x_r):
+            if previous is not None and np.array_equal(target, previous):
+                out[k] = out[k - 1]
+                continue
+            previous = target
+            try:
+                q, x, J = self._newton(self._ik_target(target), q, x, J, tolerance, 200)
+            except InputError:
+                continue
+            out[k] = q
+        return out
+
+    def _ik_target(self, x_r) -> np.ndarray:
         x_r = np.asarray(x_r, dtype=float)
         if x_r.shape != (self.num_axes,) or not np.all(np.isfinite(x_r)):
             raise InputError(f"x_r must be {self.num_axes} finite numbers {self.axes}, got {x_r}")
-        lower, upper = model.GetPositionLowerLimits(), model.GetPositionUpperLimits()
-        q = np.clip(np.asarray(q_guess, dtype=float), lower, upper)
         self.check_pose_angles(x_r, "the IK target")
+        return x_r
 
-        def evaluate(q):
-            model.SetPositions(context, q)
-            x, J, _ = self.kinematics(context, with_bias=False)
-            return self.pose_error(x_r, x), J
+    def _pose_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        self.model.SetPositions(self._context, q)
+        x, J, _ = self.kinematics(self._context, with_bias=False)
+        return x, J
 
+    def _newton(self, x_r, q, x, J, tolerance: float, max_iterations: int):
+        """Damped Newton steps towards x_r from q (whose pose x and Jacobian J are
+        given); returns (q, x, J) at the solution or raises InputError."""
+        lower, upper = self.model.GetPositionLowerLimits(), self.model.GetPositionUpperLimits()
         square = self.num_axes == q.size
-        error, J = evaluate(q)
+        q_start, error = q, self.pose_error(x_r, x)
         for _ in range(max_iterations):
             norm = math.sqrt(error @ error)
             if norm < tolerance:
-                return q
+                return q, x, J
             try:
                 step = np.linalg.solve(J, error) if square else np.linalg.lstsq(J, error)[0]
             except np.linalg.LinAlgError:  # exactly singular: the least-squares step
                 step = np.linalg.lstsq(J, error)[0]
             for _ in range(30):
                 q_new = np.clip(q + step, lower, upper)
-                error_new, J_new = evaluate(q_new)
+                x_new, J_new = self._pose_and_jacobian(q_new)
+                error_new = self.pose_error(x_r, x_new)
                 if math.sqrt(error_new @ error_new) < norm:
                     break
                 step *= 0.5
             else:
                 break
-            q, error, J = q_new, error_new, J_new
+            q, x, error, J = q_new, x_new, error_new, J_new
         raise InputError(
             f"inverse kinematics did not converge to x_r = {np.round(x_r, 6).tolist()} "
             f"({self.axes}): residual {np.linalg.norm(error):.3g} after {max_iterations} "
-            f"iterations from q_guess {np.round(np.asarray(q_guess, float), 4).tolist()}; "
+            f"iterations from q_guess {np.round(np.asarray(q_start, float), 4).tolist()}; "
             f"the target may be out of reach or behind a joint limit"
         )

@@ -148,24 +148,6 @@ def _log(scenario, name: str, context: Context) -> np.ndarray | None:
     return logger.FindLog(context).data().T
 
 
-def _desired_joints(task, x_desired: np.ndarray, q_start: np.ndarray) -> np.ndarray:
-    """IK of every desired pose, warm-started from the previous sample."""
-    q_desired = np.full((x_desired.shape[0], q_start.size), np.nan)
-    guess = q_start
-    previous = None
-    for k, x_r in enumerate(x_desired):
-        if previous is not None and np.array_equal(x_r, previous):
-            q_desired[k] = q_desired[k - 1]
-            continue
-        try:
-            guess = task.solve_ik(x_r, guess, tolerance=1e-10)
-            q_desired[k] = guess
-        except ValueError:
-            pass
-        previous = x_r
-    return q_desired
-
-
 def _poses(task, q: np.ndarray) -> np.ndarray:
     model, context = task.model, task.model.CreateDefaultContext()
     out = np.empty((q.shape[0], task.num_axes))
@@ -193,7 +175,7 @@ def make_result(scenario, context: Context, wall_time: float) -> Result:
         x_desired = _poses(task, q_desired)
     else:
         x_desired = _log(scenario, "desired_pose", context)
-        q_desired = _desired_joints(task, x_desired, scenario.q0)
+        q_desired = task.track_ik(x_desired, scenario.q0)
 
     zeros = np.zeros((T, m))
     force_measured = _log(scenario, "force_measured", context)

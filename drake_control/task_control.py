@@ -2,7 +2,7 @@
 
 Every controller here acts on the pose ``x`` of a `TaskSpace` (the selected
 components of ``[x y z phi theta psi]`` of the tool tip). Where a law needs
-``J^-1`` it uses the damped least-squares inverse of `damped_inverse`: the
+``J^-1`` it uses the damped least-squares inverse of `drake_control.damped`: the
 exact inverse while the smallest singular value of J is above
 `singular_value_threshold`, and a bounded one below it, so a singular pose
 gives finite torques, never NaN.
@@ -18,8 +18,9 @@ from drake_control.controller_base import (
     as_gain,
     check_positive,
 )
+from drake_control.damped import damped_solve
 from drake_control.errors import InputError
-from drake_control.kinematics import TaskSpace, damped_solve
+from drake_control.kinematics import TaskSpace
 
 
 class _TaskController(ModelBasedController):
