@@ -6,10 +6,12 @@ import dataclasses
 
 import numpy as np
 from pydrake.multibody.plant import ContactResults, MultibodyPlant
-from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import AffineSystem
 
 from drake_control.config import SCENARIOS
 from drake_control.kinematics import ANGLE_AXES, wrap_angle
+from drake_control.wrist_sensor import WeldReaction
 
 FORCE_TOLERANCE = 0.05
 """Relative band around the force reference that counts as reached."""
@@ -23,8 +25,10 @@ class ContactForceMonitor(LeafSystem):
     """Ground truth for logging: the total contact force on the wall, world frame [N].
 
     Sums the hydroelastic (and point-contact fallback) forces of
-    ``ContactResults`` that act on the model instance "wall". For logging
-    only: controllers use `WristForceSensor`.
+    ``ContactResults`` that act on the model instance "wall": the check of
+    `WallForce`, which the scenarios log (the same to 1e-9 N, tested, and
+    without a walk over the contact surfaces every step). For logging only:
+    controllers use `WristForceSensor`.
 
     .. pydrake_system::
 
@@ -78,6 +82,57 @@ class ContactForceMonitor(LeafSystem):
             elif int(info.bodyA_index()) in self._wall_body_indices:
                 total -= force_on_B
         output.SetFromVector(total)
+
+
+class WallForce(Diagram):
+    """Ground truth for logging: the total contact force on the wall, world frame [N].
+
+    The wall is welded to the world and at rest, so the contact force on it
+    balances the weld's reaction and its weight: f = -(F_weld + m g). The
+    weld's reaction comes from the plant's reaction-force output, which the
+    wrist sensor evaluates anyway (no second walk over ``ContactResults``;
+    `ContactForceMonitor` computes the same from them, and the tests check
+    the two agree). For logging only: controllers use `WristForceSensor`.
+
+    .. pydrake_system::
+
+        name: WallForce
+        input_ports:
+        - reaction_forces
+        output_ports:
+        - force_on_wall
+    """
+
+    def __init__(self, plant: MultibodyPlant):
+        super().__init__()
+        wall = plant.GetModelInstanceByName("wall")
+        (body,) = [plant.get_body(b) for b in plant.GetBodyIndices(wall)]
+        weld = next(
+            plant.get_joint(j)
+            for j in plant.GetJointIndices(wall)
+            if plant.get_joint(j).child_body().index() == body.index()
+        )
+        context = plant.CreateDefaultContext()
+        R_WJc = weld.frame_on_child().CalcRotationMatrixInWorld(context).matrix()
+        weight_W = body.default_mass() * plant.gravity_field().gravity_vector()
+        builder = DiagramBuilder()
+        reaction = builder.AddNamedSystem("weld", WeldReaction(plant, weld))
+        # force_on_wall = -R_WJc [0 I] [torque; force]_Jc - m g.
+        D = -R_WJc @ np.hstack([np.zeros((3, 3)), np.eye(3)])
+        balance = builder.AddNamedSystem(
+            "balance",
+            AffineSystem(np.zeros((0, 0)), np.zeros((0, 6)), [], np.zeros((3, 0)), D, -weight_W),
+        )
+        builder.Connect(reaction.get_output_port(), balance.get_input_port())
+        builder.ExportInput(reaction.get_input_port(), "reaction_forces")
+        builder.ExportOutput(balance.get_output_port(), "force_on_wall")
+        builder.BuildInto(self)
+
+    def get_input_port(self):
+        return self.GetInputPort("reaction_forces")
+
+    def get_output_port(self):
+        return self.GetOutputPort("force_on_wall")
 
 
 @dataclasses.dataclass

@@ -49,7 +49,7 @@ from drake_control.models import (
     make_controller_model,
 )
 from drake_control.references import force_ramp, joint_trajectory, task_reference_source
-from drake_control.results import ContactForceMonitor
+from drake_control.results import WallForce
 from drake_control.robot_setups import ROBOT_SETUPS, joint_waypoint_trajectory, task_path
 from drake_control.wrist_sensor import WristForceSensor
 
@@ -210,8 +210,8 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
 
     log("state", state_port)
     log("actuation", plant.get_net_actuation_output_port(robot))
-    contact = builder.AddNamedSystem("contact_force", ContactForceMonitor(plant))
-    builder.Connect(plant.get_contact_results_output_port(), contact.get_input_port())
+    contact = builder.AddNamedSystem("contact_force", WallForce(plant))
+    builder.Connect(plant.get_reaction_forces_output_port(), contact.get_input_port())
     log("force_contact", contact.get_output_port())
 
     if meshcat is not None:

@@ -307,3 +307,31 @@ def test_a_tare_that_is_never_reached_changes_nothing():
     never = simulate(load_scenario("force-direct", sensor_tare_time=100.0, **base))
     for key, value in plain.signals().items():
         assert np.array_equal(value, never.signals()[key]), key
+
+
+@pytest.mark.parametrize("controller", ["force-direct", "force-parallel"])
+def test_the_logged_contact_force_is_that_of_the_contact_results(robot, controller):
+    """The ground truth is read from the wall's weld (the wall is at rest: the
+    contact force balances the weld and the wall's weight); it equals the sum
+    over Drake's ContactResults on the wall, friction included, to 1e-9 N."""
+    from pydrake.systems.analysis import Simulator
+
+    from drake_control import build_scenario
+    from drake_control.results import ContactForceMonitor
+
+    scenario = build_scenario(load_scenario(controller, robot=robot, duration=2.5))
+    monitor = ContactForceMonitor(scenario.plant)
+    monitor_context = monitor.CreateDefaultContext()
+    simulator = Simulator(scenario.diagram)
+    wall_force = scenario.diagram.GetSubsystemByName("contact_force")
+    for t in (1.5, 2.0, 2.5):
+        simulator.AdvanceTo(t)
+        context = simulator.get_context()
+        results = scenario.plant.get_contact_results_output_port().Eval(
+            scenario.plant.GetMyContextFromRoot(context)
+        )
+        monitor.get_input_port().FixValue(monitor_context, results)
+        truth = monitor.get_output_port().Eval(monitor_context)
+        logged = wall_force.get_output_port().Eval(wall_force.GetMyContextFromRoot(context))
+        assert truth[0] > 5.0, "in contact"
+        np.testing.assert_allclose(logged, truth, rtol=0, atol=1e-9)
