@@ -1,8 +1,12 @@
-"""Reference trajectories: joint waypoints, task-space paths, their source system.
+"""Reference trajectories: joint waypoints, task-space paths as Drake trajectories, one source.
 
 A task path gives the reference pose x_r(t) with its exact first and second
 derivatives (the inputs x_r, x'_r, x''_r of eqs. 7.38-7.40). Paths compose:
-`Sequence` plays segments one after another and holds the last pose.
+`Sequence` plays segments one after another and holds the last pose. Every
+path is also a Drake ``PiecewisePolynomial`` (`TaskPath.trajectory`: the
+circle as quintic pieces exact at 5 ms knots; a Python ``Trajectory``
+subclass does not survive pydrake 1.51's Clone), which one C++
+``TrajectorySource`` plays (`TaskTrajectorySource`).
 """
 
 from __future__ import annotations
@@ -143,6 +147,14 @@ class TaskPath:
             start = end
         return pieces
 
+    def trajectory(self) -> PiecewisePolynomial:
+        """Returns the path as a Drake trajectory of its `polynomial_pieces` (m x 1
+        values over [0, duration]; a constant if the path has no duration)."""
+        pieces = self.polynomial_pieces()
+        if any(duration > 0 for duration, _ in pieces):
+            return _piecewise_polynomial(pieces)
+        return PiecewisePolynomial(self.start[:, None])
+
     @property
     def start(self) -> np.ndarray:
         return self.evaluate(0.0)[0]
@@ -277,16 +289,11 @@ class TaskTrajectorySource(ReferenceOutputs, Diagram):
 
     def __init__(self, path: TaskPath):
         super().__init__()
-        pieces = path.polynomial_pieces()
         self.path = path
         m = path.start.size
-        if any(duration > 0 for duration, _ in pieces):
-            trajectory = _piecewise_polynomial(pieces)
-        else:
-            trajectory = PiecewisePolynomial(path.start[:, None])
         builder = DiagramBuilder()
         source = builder.AddNamedSystem(
-            "trajectory", TrajectorySource(trajectory, output_derivative_order=2)
+            "trajectory", TrajectorySource(path.trajectory(), output_derivative_order=2)
         )
         split = builder.AddNamedSystem("split", Demultiplexer([m, m, m]))
         builder.Connect(source.get_output_port(), split.get_input_port())
