@@ -83,6 +83,28 @@ def _make_parser() -> argparse.ArgumentParser:
         "--config", metavar="YAML", help="a ScenarioConfig YAML file, instead of NAME"
     )
 
+    sweep = commands.add_parser("sweep", help="run a grid of parameter values on Dask")
+    sweep.add_argument(
+        "name", metavar="NAME", nargs="?", help="a scenario (see 'drake-control list')"
+    )
+    _add_common(sweep)
+    sweep.add_argument(
+        "--vary",
+        metavar="KEY=V1,V2|KEY=LO:HI:N",
+        action="append",
+        required=True,
+        help="a ScenarioConfig field (wall.* for the wall's) and its values; repeat for a grid",
+    )
+    sweep.add_argument("--seeds", metavar="N", type=int, default=1, help="seeds per point")
+    sweep.add_argument("--workers", metavar="N", type=int, help="local workers (default: cores)")
+    sweep.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler")
+    sweep.add_argument("--csv", metavar="FILE", help="write one row per point")
+    sweep.add_argument("--plot", metavar="FILE", help="write a PNG (heatmap or lines)")
+    sweep.add_argument("--metric", metavar="NAME", help="the metric to plot")
+    sweep.add_argument(
+        "--config", metavar="YAML", help="a ScenarioConfig YAML file, instead of NAME"
+    )
+
     compare = commands.add_parser("compare", help="run the laws of one section side by side")
     compare.add_argument("section", metavar="SECTION", help=f"one of: {', '.join(SECTIONS)}")
     _add_common(compare)
@@ -182,6 +204,59 @@ def _config(args):
             "or --config FILE"
         )
     return scenarios.load_scenario(args.name, **_overrides(args))
+
+
+class _SweepProgress:
+    """Prints points done, failures and the time left on stderr."""
+
+    def __init__(self):
+        self.tty = sys.stderr.isatty()
+
+    def __call__(self, done: int, total: int, failed: int, seconds_left: float):
+        line = f"sweep: {done}/{total} points, {failed} failed, about {seconds_left:.0f} s left"
+        end = "\n" if done == total or not self.tty else ""
+        print(f"\r{line}" if self.tty else line, end=end, file=sys.stderr, flush=True)
+
+
+def _sweep(args) -> int:
+    from drake_control import sweep as sweeps
+
+    csv, plot = _writable(args.csv, "--csv"), _writable(args.plot, "--plot")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    config = _config(args)
+    varies = [sweeps.parse_vary(spec) for spec in args.vary]
+    points = sweeps.design(config, varies, args.seeds)  # refuses bad keys before any run
+    print(f"sweep of {config.controller} on {config.robot}: {len(points)} points", flush=True)
+
+    def on_cluster(client):
+        print(f"Dask dashboard: {client.dashboard_link}", flush=True)
+
+    rows = sweeps.sweep(
+        config,
+        varies,
+        seeds=args.seeds,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        progress=None if args.quiet else _SweepProgress(),
+        on_cluster=on_cluster,
+    )
+    keys = [v.key for v in varies] + (["seed"] if args.seeds > 1 else [])
+    failed = [row for row in rows if row["status"] != sweeps.STATUS_OK]
+    print(f"{len(rows) - len(failed)} points ok, {len(failed)} failed")
+    for row in failed:
+        print(f"  {', '.join(f'{k}={row[k]}' for k in keys)}: {row['status']}")
+    if csv is not None:
+        sweeps.write_csv(rows, keys, csv)
+        print(f"wrote {csv}")
+    if plot is not None:
+        from drake_control.plotting import plot_sweep
+
+        plot_sweep(
+            rows, keys[:2], plot, metric=args.metric, title=f"{config.controller} on {config.robot}"
+        )
+        print(f"wrote {plot}")
+    return 0
 
 
 def _analyze(args) -> int:
@@ -300,6 +375,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _run(args)
         if args.command == "analyze":
             return _analyze(args)
+        if args.command == "sweep":
+            return _sweep(args)
         return _compare(args)
     except InputError as error:
         print(f"drake-control: error: {' '.join(str(error).split())}", file=sys.stderr)

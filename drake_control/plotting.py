@@ -337,3 +337,69 @@ def plot_force_ripple(
     torque.set_xlabel("time t [s]")
     figure.suptitle(title or "Contact force and torque, sample by sample")
     return _save(figure, filename)
+
+
+def default_sweep_metric(rows: list[dict]) -> str:
+    """The metric a sweep plot shows unless told: the force ripple for force
+    scenarios, else the rms position error."""
+    names = {k for row in rows for k in row}
+    return "force_ripple_std_N" if "force_ripple_std_N" in names else "rms_position_error_mm"
+
+
+def plot_sweep(
+    rows: list[dict],
+    keys: list[str],
+    filename: str | Path | None = None,
+    metric: str | None = None,
+    title: str = "",
+) -> Figure:
+    """Plots a sweep: for one varied key the metric against it, for two a
+    heatmap of the metric over the grid; failed points are marked with x.
+
+    Args:
+        rows: the rows of `drake_control.sweep.sweep`.
+        keys: the one or two varied keys to plot against (the first two if more).
+        filename: where to write the PNG; None: only return the figure.
+        metric: the metric (default: `default_sweep_metric`).
+        title: the figure's title.
+    """
+    metric = metric or default_sweep_metric(rows)
+    if not any(metric in row for row in rows):
+        valid = sorted({k for row in rows for k in row if isinstance(row[k], int | float)})
+        raise InputError(f"unknown metric {metric!r}; valid metrics: {', '.join(valid)}")
+    ok = [row.get("status") == "ok" for row in rows]
+    figure = Figure(figsize=(_WIDTH * 0.8, 4.8), layout="constrained")
+    axes = figure.subplots()
+    if len(keys) == 1:
+        (key,) = keys
+        groups: dict = {}
+        for row, good in zip(rows, ok, strict=True):
+            groups.setdefault(row[key], []).append(row.get(metric, np.nan) if good else np.nan)
+        xs = sorted(groups)
+        axes.plot(xs, [np.nanmean(groups[x]) for x in xs], "o-", label=metric)
+        bad = [x for x in xs if np.isnan(groups[x]).any()]
+        axes.plot(bad, [0.0] * len(bad), "rx", ms=10, label="failed")
+        axes.set_xlabel(key)
+        axes.set_ylabel(metric)
+        axes.legend()
+    else:
+        x_key, y_key = keys[:2]
+        xs = sorted({row[x_key] for row in rows})
+        ys = sorted({row[y_key] for row in rows})
+        cells: dict = {}
+        for row, good in zip(rows, ok, strict=True):
+            cell = cells.setdefault((ys.index(row[y_key]), xs.index(row[x_key])), [])
+            cell.append(row.get(metric, np.nan) if good else np.nan)
+        grid = np.full((len(ys), len(xs)), np.nan)
+        for (i, j), values in cells.items():
+            grid[i, j] = np.mean(values)  # NaN where any seed of the point failed
+        image = axes.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
+        figure.colorbar(image, ax=axes, label=metric)
+        for i, j in zip(*np.nonzero(~np.isfinite(grid)), strict=True):
+            axes.plot(j, i, "rx", ms=12, mew=2)
+        axes.set_xticks(range(len(xs)), [f"{x:g}" if isinstance(x, float) else str(x) for x in xs])
+        axes.set_yticks(range(len(ys)), [f"{y:g}" if isinstance(y, float) else str(y) for y in ys])
+        axes.set_xlabel(x_key)
+        axes.set_ylabel(y_key)
+    figure.suptitle(title or f"Sweep: {metric}")
+    return _save(figure, filename)

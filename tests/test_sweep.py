@@ -1,0 +1,104 @@
+"""Parameter sweeps on Dask: designs refused before they run, rows equal to serial runs, faults."""
+
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from drake_control import InputError, load_scenario, simulate
+from drake_control.cli import main
+from drake_control.sweep import Vary, design, parse_vary, sweep
+
+TIMING = {"wall_time_s", "real_time_factor", "point_wall_time_s"}
+"""Row entries that measure the machine, not the run."""
+
+
+def test_vary_specs_give_lists_and_ranges():
+    assert parse_vary("force_reference=5,10") == Vary("force_reference", ("5", "10"))
+    assert parse_vary("wall.offset=-0.01:0.02:4").values == pytest.approx((-0.01, 0.0, 0.01, 0.02))
+    with pytest.raises(InputError, match="KEY=V1,V2"):
+        parse_vary("force_reference")
+
+
+def test_a_design_is_the_validated_product_of_the_values_times_the_seeds():
+    base = load_scenario("force-direct", robot="planar2")
+    varies = [parse_vary("force_reference=5,10"), parse_vary("wall.hydroelastic_modulus=3e5,3e6")]
+    points = design(base, varies, seeds=2)
+    assert len(points) == 8
+    assert points[0].values == {
+        "force_reference": 5.0,
+        "wall.hydroelastic_modulus": 3e5,
+        "seed": 0,
+    }
+    assert points[-1].config.wall.hydroelastic_modulus == 3e6 and points[-1].config.seed == 1
+    assert points[0].config.wall.distance == base.wall.distance  # the rest untouched
+
+
+@pytest.mark.parametrize(
+    "spec, match",
+    [
+        ("force_referense=5", "unknown sweep key 'force_referense'; valid keys: .*force_reference"),
+        ("wall.modulus=1e6", "unknown sweep key 'wall.modulus'"),
+        ("duration=-1", "sweep key 'duration'.*duration must be > 0"),
+        ("wall.hydroelastic_modulus=soft", "sweep key 'wall.hydroelastic_modulus': 'soft'"),
+        ("robot=puma", "valid robots"),
+    ],
+)
+def test_bad_keys_and_values_are_refused_naming_the_key(spec, match):
+    with pytest.raises(InputError, match=match):
+        design(load_scenario("force-direct"), [parse_vary(spec)])
+
+
+def test_the_cli_refuses_a_bad_key_at_once(capsys):
+    start = time.perf_counter()
+    assert main(["sweep", "force-direct", "--vary", "nope=1,2"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unknown sweep key 'nope'" in err[0]
+    assert time.perf_counter() - start < 5.0, "refused before any cluster starts"
+
+
+@pytest.mark.slow
+def test_rows_equal_serial_runs_and_a_diverging_point_is_a_row():
+    """On a 2-worker LocalCluster: every point's metrics are those of a serial
+    simulate() of the same config, to the bit; the unstable one is a row with
+    status diverged."""
+    base = load_scenario(
+        "joint-inverse-dynamics", robot="planar2", duration=1.0, control_period=0.02
+    )
+    varies = [parse_vary("natural_frequency=6,150")]
+    rows = sweep(base, varies, workers=2)
+    assert [row["natural_frequency"] for row in rows] == [6.0, 150.0]
+    assert rows[0]["status"] == "ok"
+    assert rows[1]["status"].startswith("diverged: ") and "unstable" in rows[1]["status"]
+    serial = simulate(design(base, varies)[0].config).metrics
+    for key, value in serial.items():
+        if key not in TIMING:
+            assert rows[0][key] == value or (np.isnan(value) and np.isnan(rows[0][key])), key
+
+
+@pytest.mark.slow
+def test_a_killed_worker_has_its_points_rerun_and_the_sweep_completes():
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True) as cluster:
+        with Client(cluster) as client:
+            pids = list(client.run(os.getpid).values())
+        killed = []
+
+        def kill_one(done, total, failed, left):
+            if not killed:
+                os.kill(pids[0], signal.SIGKILL)
+                killed.append(pids[0])
+
+        base = load_scenario("force-direct", robot="planar2", duration=0.4)
+        rows = sweep(
+            base,
+            [parse_vary("force_reference=4:10:6")],
+            scheduler=cluster.scheduler_address,
+            progress=kill_one,
+        )
+    assert killed, "a worker was killed mid-sweep"
+    assert len(rows) == 6 and all(row["status"] == "ok" for row in rows)
+    assert [row["force_reference"] for row in rows] == pytest.approx(np.linspace(4, 10, 6))
