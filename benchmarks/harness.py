@@ -47,7 +47,7 @@ JOINT_NATURAL_FREQUENCY = SCENARIOS["joint-pd"].natural_frequency
 """[rad/s], the joint scenarios' default."""
 TASK_SCENARIOS = CLI_SECTIONS["task"]
 FORCE_SCENARIOS = CLI_SECTIONS["force"]
-SECTIONS = ("joint", "task", "force", "growth", "memory")
+SECTIONS = ("joint", "task", "force", "growth", "memory", "sweep")
 
 # Targets (the issue): limit, aim.
 JOINT_RATIO_LIMIT, JOINT_RATIO_AIM = 1.15, 1.05

@@ -59,6 +59,7 @@ from bench_growth import bench_growth, print_growth
 from bench_joint import bench_joint, print_joint
 from bench_memory import bench_memory, print_memory
 from bench_scenarios import bench_scenario, print_scenarios
+from bench_sweep import SWEEP_THROUGHPUT_LIMIT, bench_sweep, print_sweep
 from harness import (
     CONTACT_RTF_AIM,
     CONTACT_RTF_LIMIT,
@@ -127,6 +128,16 @@ def evaluate_targets(results: dict) -> list[dict]:
             f"|.| <= {LINEARITY_LIMIT}",
             None,
             abs(v) <= LINEARITY_LIMIT,
+            None,
+        )
+    if "sweep" in results and results["sweep"]["points"] >= 40:
+        v = results["sweep"]["throughput_ratio"]
+        add(
+            f"sweep of {results['sweep']['points']} points on 2 workers: throughput / serial",
+            v,
+            f">= {SWEEP_THROUGHPUT_LIMIT}",
+            None,
+            v >= SWEEP_THROUGHPUT_LIMIT,
             None,
         )
     if "memory" in results:
@@ -202,6 +213,9 @@ def main(argv: list[str] | None = None) -> int:
     if "memory" in sections:
         results["memory"] = bench_memory(settings)
         print_memory(results["memory"])
+    if "sweep" in sections:
+        results["sweep"] = bench_sweep(settings)
+        print_sweep(results["sweep"])
 
     targets = evaluate_targets(results)
     print_targets(targets, settings.mode)

@@ -7,10 +7,12 @@
   (`drake_control.plotting.plot_comparison`).
 * ``force_stability.png``: force-direct at 25 N with the old and the default
   admittance (`drake_control.plotting.plot_force_ripple`).
+* ``sweep_force_map.png``: the force stability map, a sweep of force
+  reference x wall modulus on Dask (`drake_control.sweep`).
 
 Usage (from the repository root; Chromium: ``apt-get install chromium``)::
 
-    .venv/bin/python docs/make_images.py [arm_at_wall] [compare_joint] [force_stability]
+    .venv/bin/python docs/make_images.py [IMAGE ...]   # default: all of them
 """
 
 from __future__ import annotations
@@ -117,10 +119,37 @@ def force_stability(out: Path = DOCS / "force_stability.png"):
     print(f"wrote {out}")
 
 
+def sweep_force_map(out: Path = DOCS / "sweep_force_map.png"):
+    """The force stability map: force-direct on arm6, force reference x wall
+    modulus, 6 s runs, the contact-force ripple over the last 0.5 s."""
+    from drake_control.plotting import plot_sweep
+    from drake_control.sweep import parse_vary, sweep
+
+    varies = [
+        parse_vary("force_reference=2,10,25,50"),
+        parse_vary("wall.hydroelastic_modulus=3e5,3e6,9e7"),
+    ]
+    rows = sweep(load_scenario("force-direct", duration=6.0), varies)
+    for row in rows:
+        print(
+            f"{row['force_reference']:g} N, {row['wall.hydroelastic_modulus']:g} Pa: "
+            f"{row['status']}, std {row.get('force_ripple_std_N', float('nan')):.4f} N"
+        )
+    plot_sweep(
+        rows,
+        [v.key for v in varies],
+        out,
+        metric="force_ripple_std_N",
+        title="force-direct on arm6: contact-force std over the last 0.5 s of 6 s [N]",
+    )
+    print(f"wrote {out}")
+
+
 IMAGES = {
     "arm_at_wall": arm_at_wall,
     "compare_joint": compare_joint,
     "force_stability": force_stability,
+    "sweep_force_map": sweep_force_map,
 }
 
 

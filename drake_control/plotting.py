@@ -395,6 +395,11 @@ def plot_sweep(
             grid[i, j] = np.mean(values)  # NaN where any seed of the point failed
         image = axes.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
         figure.colorbar(image, ax=axes, label=metric)
+        middle = np.nanmean(grid) if np.isfinite(grid).any() else 0.0
+        for (i, j), value in np.ndenumerate(grid):
+            if np.isfinite(value):
+                color = "black" if value > middle else "white"
+                axes.text(j, i, f"{value:.3g}", ha="center", va="center", color=color, fontsize=9)
         for i, j in zip(*np.nonzero(~np.isfinite(grid)), strict=True):
             axes.plot(j, i, "rx", ms=12, mew=2)
         axes.set_xticks(range(len(xs)), [f"{x:g}" if isinstance(x, float) else str(x) for x in xs])

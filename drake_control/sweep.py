@@ -6,10 +6,10 @@ cluster: by default an embedded ``LocalCluster`` (processes, one thread
 each, as many workers as cores), started and closed by the call; with
 `scheduler` (or ``DASK_SCHEDULER_ADDRESS``) an existing one. A point that
 diverges or raises is a row with its status, not a crash; a worker that dies
-has its points rerun elsewhere (Dask's own bookkeeping). Workers of the
-embedded cluster restart every `WORKER_LIFETIME` (staggered), which bounds
-their memory: pydrake 1.51 never frees a built Python system (about 2.5 MB
-a build, DESIGN.md section 8).
+has its points rerun elsewhere (Dask's own bookkeeping). The sweep restarts
+a worker after `POINTS_PER_WORKER` points, which bounds its memory: pydrake
+1.51 never frees a built Python system (about 2.5 MB a build, DESIGN.md
+section 8).
 """
 
 from __future__ import annotations
@@ -26,8 +26,10 @@ from drake_control.config import ScenarioConfig, validate
 from drake_control.errors import InputError, SimulationDiverged
 from drake_control.models import WallConfig
 
-WORKER_LIFETIME = "120s"
-"""How long a worker of the embedded cluster lives before it restarts."""
+POINTS_PER_WORKER = 40
+"""Points a worker runs before the sweep restarts it (through its nanny): each
+build keeps about 2.5 MB alive in pydrake 1.51, so this bounds a worker's
+growth to about 100 MB whatever the sweep's size."""
 
 STATUS_OK = "ok"
 
@@ -165,7 +167,25 @@ def run_point(config: ScenarioConfig) -> dict:
         metrics, status = {}, f"diverged: {error}"
     except Exception as error:  # a row says what went wrong; the sweep goes on
         metrics, status = {}, f"error: {type(error).__name__}: {' '.join(str(error).split())}"
-    return {**metrics, "status": status, "point_wall_time_s": time.perf_counter() - start}
+    return {
+        **metrics,
+        "status": status,
+        "point_wall_time_s": time.perf_counter() - start,
+        _WORKER: _worker_address(),
+    }
+
+
+_WORKER = "_worker"
+"""The row entry that says which worker ran the point (removed by `sweep`)."""
+
+
+def _worker_address() -> str | None:
+    from distributed import get_worker
+
+    try:
+        return get_worker().address
+    except ValueError:  # not on a Dask worker (a serial call)
+        return None
 
 
 Progress = Callable[[int, int, int, float], None]
@@ -207,9 +227,6 @@ def sweep(
             threads_per_worker=1,
             processes=True,
             dashboard_address=":0",
-            lifetime=WORKER_LIFETIME,
-            lifetime_stagger="30s",
-            lifetime_restart=True,
         )
     client = Client(cluster if cluster is not None else scheduler)
     try:
@@ -219,11 +236,16 @@ def sweep(
         index = {future.key: i for i, future in enumerate(futures)}
         rows: list[dict | None] = [None] * len(points)
         start, failed = time.perf_counter(), 0
+        runs: dict[str, int] = {}
         for done, future in enumerate(as_completed(futures), start=1):
             row = future.result()
             future.release()
+            worker = row.pop(_WORKER, None)
             rows[index[future.key]] = row
             failed += row["status"] != STATUS_OK
+            runs[worker] = runs.get(worker, 0) + 1
+            if worker is not None and runs[worker] == POINTS_PER_WORKER and done < len(points):
+                client.restart_workers([worker], raise_for_error=False)
             if progress is not None:
                 elapsed = time.perf_counter() - start
                 progress(done, len(points), failed, elapsed / done * (len(points) - done))

@@ -68,7 +68,8 @@ def test_smoke_writes_every_section(smoke):
     assert set(document) >= {"meta", "results", "targets"}
     assert document["meta"]["mode"] == "smoke"
     results = document["results"]
-    assert set(results) == {"joint", "task", "force", "growth", "memory"}
+    assert set(results) == {"joint", "task", "force", "growth", "memory", "sweep"}
+    assert results["sweep"]["all_ok"] and results["sweep"]["throughput_ratio"] > 0
     assert set(results["joint"]) == set(JOINT_PAIRS)
     assert set(results["task"]) == set(TASK_SCENARIOS)
     assert set(results["force"]) == set(FORCE_SCENARIOS)
