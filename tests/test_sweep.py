@@ -102,3 +102,35 @@ def test_a_killed_worker_has_its_points_rerun_and_the_sweep_completes():
     assert killed, "a worker was killed mid-sweep"
     assert len(rows) == 6 and all(row["status"] == "ok" for row in rows)
     assert [row["force_reference"] for row in rows] == pytest.approx(np.linspace(4, 10, 6))
+
+
+def _rows(keys):
+    """Synthetic sweep rows: metric = x + 10 y, the point (x=2, y=1) failed."""
+    rows = []
+    for x in (1.0, 2.0, 3.0):
+        for y in (0.0, 1.0) if len(keys) == 2 else (None,):
+            row = {keys[0]: x, "status": "ok", "m": x + 10 * (y or 0.0)}
+            if len(keys) == 2:
+                row[keys[1]] = y
+                if (x, y) == (2.0, 1.0):
+                    row = {keys[0]: x, keys[1]: y, "status": "diverged: at t = 1 s"}
+            rows.append(row)
+    return rows
+
+
+def test_sweep_plots_show_the_metric_and_mark_failed_points(tmp_path):
+    from drake_control.plotting import plot_sweep
+
+    figure = plot_sweep(_rows(["a", "b"]), ["a", "b"], tmp_path / "map.png", metric="m")
+    (axes, _) = figure.axes  # the heatmap and its colour bar
+    grid = axes.images[0].get_array()
+    assert grid.shape == (2, 3)
+    assert grid[0, 0] == 1.0 and grid[1, 2] == 13.0
+    assert not np.isfinite(grid[1, 1]), "the failed point has no colour"
+    marks = [line for line in axes.get_lines() if line.get_marker() == "x"]
+    assert len(marks) == 1 and tuple(marks[0].get_xydata()[0]) == (1.0, 1.0)
+    assert (tmp_path / "map.png").read_bytes()[:4] == b"\x89PNG"
+    lines = plot_sweep(_rows(["a"]), ["a"], metric="m").axes[0]
+    np.testing.assert_array_equal(lines.get_lines()[0].get_ydata(), [1.0, 2.0, 3.0])
+    with pytest.raises(InputError, match="unknown metric 'nope'"):
+        plot_sweep(_rows(["a"]), ["a"], metric="nope")
