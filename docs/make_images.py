@@ -26,14 +26,11 @@ from pathlib import Path
 
 from drake_control import build_scenario, load_scenario, simulate
 from drake_control.config import SECTIONS
-from drake_control.playback import CHROMIUM_FLAGS
+from drake_control.playback import CAMERA, CHROMIUM_FLAGS
 from drake_control.plotting import plot_comparison, plot_force_ripple
 
 DOCS = Path(__file__).resolve().parent
 
-CAMERA = ([0.25, -1.0, 0.75], [0.55, 0.1, 0.42])
-"""MeshCat camera position and target in world [m]: beside and behind the arm,
-looking at the tool tip on the wall's face (x = 0.6 m)."""
 WINDOW = (1024, 768)
 
 

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import logging
 import math
-import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -17,7 +17,7 @@ from pathlib import Path
 from drake_control.config import COMPARE_REFERENCES, SECTIONS
 from drake_control.errors import InputError, SimulationDiverged
 from drake_control.models import ROBOTS
-from drake_control.results import CHATTER_TOLERANCE, STEADY_WINDOW
+from drake_control.results import CHATTER_TOLERANCE, METRICS, STEADY_WINDOW
 
 
 class UsageError(InputError):
@@ -29,18 +29,42 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
-def _writable(path: str | None, what: str) -> Path | None:
-    """Returns `path` if a file can be written there, else raises UsageError."""
+SECTION_TITLES = {
+    "joint": "7.1, joint space",
+    "task": "7.2, task space",
+    "force": "7.3, contact force",
+}
+"""The chapter's section of each `compare` section."""
+
+PLOT_FORMATS = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
+"""The file types --plot writes (by the file's suffix)."""
+
+
+def _writable(path: str | None, what: str, suffixes: Sequence[str] = ()) -> Path | None:
+    """Returns `path` if a file can be written there (tried: opened for appending,
+    and removed again if it did not exist), else raises UsageError before any
+    simulation."""
     if path is None:
         return None
     target = Path(path)
     folder = target.parent if str(target.parent) else Path(".")
+    if suffixes and target.suffix.lower() not in suffixes:
+        raise UsageError(
+            f"{what} {path!r}: unknown file type {target.suffix or '(none)'!r}; "
+            f"valid: {', '.join(suffixes)}"
+        )
     if target.is_dir():
         raise UsageError(f"{what} {path!r} is a directory; give a file name")
     if not folder.is_dir():
         raise UsageError(f"{what} {path!r}: folder {str(folder)!r} does not exist")
-    if not os.access(folder, os.W_OK) or (target.exists() and not os.access(target, os.W_OK)):
-        raise UsageError(f"{what} {path!r} cannot be written (permission denied)")
+    existed = target.exists()
+    try:
+        with open(target, "a"):
+            pass
+    except OSError as error:
+        raise UsageError(f"{what} {path!r} cannot be written ({error.strerror})") from error
+    if not existed:
+        target.unlink()
     return target
 
 
@@ -52,7 +76,16 @@ def _make_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     commands.add_parser("list", help="list the scenarios")
 
-    run = commands.add_parser("run", help="simulate one scenario")
+    run = commands.add_parser(
+        "run",
+        help="simulate one scenario",
+        description="Simulates one scenario and prints its metrics.",
+        epilog="metrics printed:\n"
+        + "\n".join(f"  {name:<30} {text}" for name, text in METRICS.items())
+        + "\n\nWith MeshCat (the default) the run is recorded; on a terminal the command "
+        "then waits for Enter so the page stays served (without a terminal it exits).",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     run.add_argument(
         "name", metavar="NAME", nargs="?", help="a scenario (see 'drake-control list')"
     )
@@ -141,7 +174,7 @@ class _Progress:
     def __call__(self, t: float, duration: float, real_time_factor: float):
         line = f"{self.label}: t = {t:5.2f} / {duration:.2f} s ({real_time_factor:.1f}x real time)"
         if self.tty:
-            end = "\n" if t >= duration else ""
+            end = "\n" if t >= duration - 1e-9 else ""
             print(f"\r{line}", end=end, file=sys.stderr, flush=True)
         else:
             print(line, file=sys.stderr, flush=True)
@@ -221,7 +254,7 @@ class _SweepProgress:
 def _sweep(args) -> int:
     from drake_control import sweep as sweeps
 
-    csv, plot = _writable(args.csv, "--csv"), _writable(args.plot, "--plot")
+    csv, plot = _writable(args.csv, "--csv"), _writable(args.plot, "--plot", PLOT_FORMATS)
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
     config = _config(args)
@@ -262,7 +295,7 @@ def _sweep(args) -> int:
 def _analyze(args) -> int:
     from drake_control.analysis import format_report, linearize
 
-    plot = _writable(args.plot, "--plot")
+    plot = _writable(args.plot, "--plot", PLOT_FORMATS)
     config = _config(args)
     if args.at is not None and not (0 <= args.at <= config.duration):
         raise UsageError(f"--at must be a time from 0 to the duration {config.duration:g} s")
@@ -282,7 +315,7 @@ def _run(args) -> int:
 
     html, plot, csv = (
         _writable(args.html, "--html"),
-        _writable(args.plot, "--plot"),
+        _writable(args.plot, "--plot", PLOT_FORMATS),
         _writable(args.csv, "--csv"),
     )
     config = _config(args)
@@ -291,7 +324,13 @@ def _run(args) -> int:
     if not args.no_meshcat or html is not None:
         from pydrake.geometry import Meshcat
 
-        meshcat = Meshcat()
+        logger = logging.getLogger("drake")  # pydrake's C++ log, to Python's logging
+        level = logger.level
+        logger.setLevel(logging.WARNING)  # not Drake's own "Meshcat listening..." line
+        try:
+            meshcat = Meshcat()
+        finally:
+            logger.setLevel(level)
         if not args.no_meshcat:
             print(f"MeshCat: {meshcat.web_url()}", flush=True)
     scenario = scenarios.build_scenario(config, meshcat=meshcat)
@@ -309,6 +348,9 @@ def _run(args) -> int:
     print(format_metrics(result.metrics))
     _warn(result.metrics)
     if html is not None:
+        from drake_control.playback import CAMERA
+
+        meshcat.SetCameraPose(*CAMERA)
         html.write_text(meshcat.StaticHtml())
         print(f"wrote {html}")
     if csv is not None:
@@ -338,7 +380,7 @@ def _compare(args) -> int:
 
     if args.section not in SECTIONS:
         raise UsageError(f"unknown section {args.section!r}; valid sections: {', '.join(SECTIONS)}")
-    plot = _writable(args.plot, "--plot")
+    plot = _writable(args.plot, "--plot", PLOT_FORMATS)
     results = {}
     reference = COMPARE_REFERENCES[args.section]
     overrides = _overrides(args)
@@ -349,14 +391,20 @@ def _compare(args) -> int:
     for name in SECTIONS[args.section]:
         config = scenarios.load_scenario(name, reference=reference, **overrides)
         results[name] = scenarios.simulate(config, progress=_progress_for(config, args.quiet, name))
-    print(f"{args.section} laws on the reference {reference!r}:")
+    first = next(iter(results.values()))
+    robot, duration = overrides.get("robot", "arm6"), float(first.t[-1])
+    title = (
+        f"Section {args.section} ({SECTION_TITLES[args.section]}) on {robot}, "
+        f"reference {reference!r}, {duration:g} s"
+    )
+    print(f"{title}:")
     print(comparison_table(results))
     for result in results.values():
         _warn(result.metrics)
     if plot is not None:
         from drake_control.plotting import plot_comparison
 
-        plot_comparison(results, plot)
+        plot_comparison(results, plot, title=title)
         print(f"wrote {plot}")
     return 0
 

@@ -88,7 +88,7 @@ class ScenarioConfig:
 
     admittance_damping: float | None = None
     """Virtual damping F_c of the force axis [N s/m] (eq. 7.48); None:
-    max(|force_reference|, 1 N) / approach_speed."""
+    max(abs(force_reference), 1 N) / approach_speed."""
 
     approach_speed: float = 0.03
     """[m/s] In free space the admittance moves at f~ / F_c: the speed at

@@ -75,7 +75,9 @@ def check_finite(system: LeafSystem, context: Context, what: str, compute):
     the inputs searched for the non-finite one, which the error then names.
     """
     try:
-        value = compute()
+        # A non-finite input makes the arithmetic warn; the error below says which.
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+            value = compute()
         if all_finite(value):
             return value
     except np.linalg.LinAlgError:

@@ -7,27 +7,50 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_control.kinematics import ANGLE_AXES
 from drake_control.results import Result
+
+_UNITS = {
+    "q": "rad",
+    "v": "rad/s",
+    "q_desired": "rad",
+    "actuation": "N m",
+    "force_contact": "N",
+}
+
+
+def _task_unit(signal: str, axis: str) -> str:
+    angle = axis in ANGLE_AXES
+    if signal in ("x", "x_desired"):
+        return "rad" if angle else "m"
+    return "N m" if angle else "N"  # a task force: E^T torque on the angle axes
 
 
 def csv_columns(result: Result) -> tuple[list[str], np.ndarray]:
     """Returns the CSV header names and the (T, k) table, time first.
 
-    Vector signals get one column per component: joint signals ``q_0 ...``,
-    task signals by axis (``x_x``, ``x_desired_phi``), forces of the task
-    axes by axis and the contact force by world axis (``force_contact_x``).
+    Every name carries its unit: joint signals by joint number from 1, as
+    the plots (``q_1 [rad]``), task signals by axis (``x_phi [rad]``), the
+    measured and desired task forces by axis, as torques on the angle axes
+    (``force_measured_x [N]``, ``torque_measured_phi [N m]``), the contact
+    force on the wall by world axis (``force_contact_x [N]``).
     """
     names, columns = [], []
     for signal, values in result.signals().items():
         values = np.asarray(values).reshape(result.t.size, -1)
         if signal == "t":
-            labels = ["t"]
+            labels = ["t [s]"]
         elif signal in ("x", "x_desired", "force_measured", "force_desired"):
-            labels = [f"{signal}_{a}" for a in result.axes]
+            labels = []
+            for axis in result.axes:
+                name = signal
+                if signal.startswith("force") and axis in ANGLE_AXES:
+                    name = signal.replace("force", "torque")
+                labels.append(f"{name}_{axis} [{_task_unit(signal, axis)}]")
         elif signal == "force_contact":
-            labels = [f"{signal}_{a}" for a in "xyz"]
+            labels = [f"{signal}_{a} [N]" for a in "xyz"]
         else:
-            labels = [f"{signal}_{i}" for i in range(values.shape[1])]
+            labels = [f"{signal}_{i + 1} [{_UNITS[signal]}]" for i in range(values.shape[1])]
         names += labels
         columns.append(values)
     return names, np.hstack(columns)

@@ -57,12 +57,23 @@ def tangential_axes(result: Result) -> list[int]:
     return [i for i, a in enumerate(_axes(result)) if a in ("y", "z")]
 
 
-def _finish(axes, ylabel: str, title: str, legend: bool = True):
+def _finish(axes, ylabel: str, title: str, legend: bool = True, above: bool = False):
+    """Labels a panel; its legend inside (best place), or `above` it, where it
+    covers no data (comparisons of several laws)."""
     axes.set_ylabel(ylabel)
-    axes.set_title(title, fontsize="medium", loc="left")
+    axes.set_title(title, fontsize="medium", loc="left", pad=22 if above else None)
     axes.grid(True, alpha=0.3)
     if legend and axes.get_legend_handles_labels()[0]:
-        axes.legend(fontsize="small", loc="best", ncol=3)
+        if above:
+            axes.legend(
+                fontsize="small",
+                loc="lower right",
+                bbox_to_anchor=(1.0, 1.0),
+                ncol=4,
+                frameon=False,
+            )
+        else:
+            axes.legend(fontsize="small", loc="best", ncol=3)
 
 
 def _joint_error_panel(ax, result: Result):
@@ -107,7 +118,7 @@ def _actuation_panel(ax, result: Result):
 
 def _save(figure: Figure, filename: str | Path | None) -> Figure:
     if filename is not None:
-        figure.savefig(filename, format="png", dpi=_DPI)
+        figure.savefig(filename, dpi=_DPI)  # the format from the file's suffix
     return figure
 
 
@@ -124,7 +135,8 @@ def plot_result(
     x_r - x, position [mm] and orientation [deg] (kind "task"), or for force
     scenarios the true, measured and desired contact force along the wall
     normal x [N] and the tangential tracking error x_d - x [mm] (kind
-    "force"); then the actuation [N m].
+    "force"); a motion law that touched the wall also gets the contact
+    force [N]; then the actuation [N m].
 
     Args:
         result: the Result of `simulate`.
@@ -151,6 +163,8 @@ def plot_result(
             panels.append("angle")
     if kind == "force":
         panels += ["force", "tangent"]
+    elif np.any(result.force_contact):
+        panels.append("contact")  # a motion law that touched the wall
     panels.append("actuation")
 
     figure = Figure(figsize=(_WIDTH, _PANEL_HEIGHT * len(panels) + 0.6), layout="constrained")
@@ -163,6 +177,9 @@ def plot_result(
         _task_error_panels(result, axes["position"], axes.get("angle"))
     if "force" in axes:
         _force_panels(result, axes["force"], axes["tangent"])
+    if "contact" in axes:
+        axes["contact"].plot(result.t, result.force_contact[:, 0], label="true (contact results)")
+        _finish(axes["contact"], "force on wall, x [N]", "Contact force along the wall normal")
     _actuation_panel(axes["actuation"], result)
     axes["actuation"].set_xlabel("time t [s]")
     if title is None:
@@ -230,7 +247,7 @@ def plot_comparison(
             if panel in norms[name]:
                 axes[panel].plot(r.t, norms[name][panel], label=name)
         # One legend per group of panels: the lines are the same laws.
-        _finish(axes[panel], *_NORM_LABELS[panel], legend=panel == norm_panels[0])
+        _finish(axes[panel], *_NORM_LABELS[panel], legend=panel == norm_panels[0], above=True)
     if force:
         references = set()
         for name, r in force.items():

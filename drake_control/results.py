@@ -21,6 +21,39 @@ CHATTER_TOLERANCE = 0.01
 """[N m] An actuation alternation (period-2 amplitude) above this is chatter."""
 
 
+METRICS: dict[str, str] = {
+    "unreachable_reference_samples": "reference poses with no IK solution (q_desired NaN there)",
+    "rms_joint_error_rad": "rms over the run of |q_desired - q| [rad]",
+    "max_joint_error_rad": "largest |q_desired - q| [rad]",
+    "rms_position_error_mm": "rms of the tool tip's position error |p_desired - p| [mm]",
+    "max_position_error_mm": "largest position error [mm]",
+    "rms_orientation_error_deg": "rms of the angle error of phi, theta, psi [deg]",
+    "max_orientation_error_deg": "largest angle error [deg]",
+    "max_abs_actuation": "largest joint torque the plant applied [N m]",
+    "saturation_fraction": "fraction of samples with a torque at its effort limit",
+    "actuation_step_rms_Nm": "largest rms step-to-step change of a torque, last 0.5 s [N m]",
+    "actuation_chatter_Nm": "largest period-2 alternation of a torque, last 0.5 s [N m]",
+    "chatter_joint": "the joint (from 0) of that alternation",
+    "chatter_frequency_Hz": "where that joint's step-to-step power lies [Hz]",
+    "steady_contact_force_N": "mean contact force on the wall along x, last 0.5 s [N]",
+    "max_contact_force_N": "largest contact force magnitude on the wall [N]",
+    "contact_fraction": "fraction of samples with the tool on the wall",
+    "force_reference_N": "the commanded force along the wall's normal [N]",
+    "force_ripple_std_N": "std of the contact force along x, last 0.5 s [N]",
+    "force_ripple_p2p_N": "peak-to-peak of the contact force along x, last 0.5 s [N]",
+    "force_chatter_N": "period-2 alternation of the contact force, last 0.5 s [N]",
+    "steady_measured_force_N": "mean wrist-sensor force along x, last 0.5 s [N]",
+    "steady_force_error_N": "steady contact force minus the reference [N]",
+    "force_reached": "1 if the steady contact force is within 5 % of the reference",
+    "rms_tangential_error_mm": "rms of |x_d - x| along the wall (y, z) [mm]",
+    "max_tangential_error_mm": "largest tangential error [mm]",
+    "wall_time_s": "wall-clock time of the simulation [s]",
+    "real_time_factor": "simulated seconds per wall-clock second",
+}
+"""Every metric a Result can carry, with its meaning and unit (the CLI's help
+and the README list these)."""
+
+
 class ContactForceMonitor(LeafSystem):
     """Ground truth for logging: the total contact force on the wall, world frame [N].
 
@@ -344,7 +377,21 @@ def compute_metrics(result: Result) -> dict[str, float]:
 
     if result.family == "force":
         metrics.update(_force_metrics(result, stride))
+    elif np.any(result.force_contact):
+        metrics.update(_contact_metrics(result))  # a motion law that touched the wall
     return metrics
+
+
+def _contact_metrics(result: Result) -> dict[str, float]:
+    """The contact force on the wall: its steady mean along the normal, its
+    largest magnitude, the fraction of samples in contact."""
+    steady = result.t >= result.t[-1] - STEADY_WINDOW
+    magnitude = np.linalg.norm(result.force_contact, axis=1)
+    return {
+        "steady_contact_force_N": float(np.mean(result.force_contact[steady, 0])),
+        "max_contact_force_N": float(magnitude.max()),
+        "contact_fraction": float(np.mean(magnitude > 1e-6)),
+    }
 
 
 def _force_metrics(result: Result, stride: int) -> dict[str, float]:
@@ -352,17 +399,15 @@ def _force_metrics(result: Result, stride: int) -> dict[str, float]:
     steady = result.t >= result.t[-1] - STEADY_WINDOW
     reference = result.force_reference
     contact = result.force_contact[:, 0]
-    mean_contact = float(np.mean(contact[steady]))
-    metrics = {
+    metrics = _contact_metrics(result)
+    mean_contact = metrics["steady_contact_force_N"]
+    metrics |= {
         "force_reference_N": reference,
-        "steady_contact_force_N": mean_contact,
         "force_ripple_std_N": float(np.std(contact[steady])),
         "force_ripple_p2p_N": float(np.ptp(contact[steady])),
         "force_chatter_N": float(alternation(contact[steady][::stride, None])[0]),
         "steady_measured_force_N": float(np.mean(result.force_measured[steady, normal])),
         "steady_force_error_N": mean_contact - reference,
-        "max_contact_force_N": float(np.linalg.norm(result.force_contact, axis=1).max()),
-        "contact_fraction": float(np.mean(np.linalg.norm(result.force_contact, axis=1) > 1e-6)),
     }
     reached = abs(mean_contact - reference) <= FORCE_TOLERANCE * max(abs(reference), 1e-9)
     metrics["force_reached"] = float(reached)

@@ -319,10 +319,11 @@ def playback(tmp_path_factory):
     page, csv = folder / "page.html", folder / "run.csv"
     argv = ["run", "joint-pd", "--robot", ROBOT, "--duration", str(DURATION), "--no-meshcat"]
     assert main([*argv, "--quiet", "--html", str(page), "--csv", str(csv)]) == 0
-    table = np.genfromtxt(csv, delimiter=",", names=True)
-    n = len([name for name in table.dtype.names if re.fullmatch(r"q_\d+", name)])
-    q = np.column_stack([table[f"q_{i}"] for i in range(n)])
-    return page, page.read_text(), table["t"], q
+    header = csv.read_text().splitlines()[0].split(",")
+    table = np.loadtxt(csv, delimiter=",", skiprows=1)
+    joints = [i for i, name in enumerate(header) if re.fullmatch(r"q_\d+ \[rad\]", name)]
+    assert header[0] == "t [s]" and header[joints[0]] == "q_1 [rad]"
+    return page, page.read_text(), table[:, 0], table[:, joints]
 
 
 @functools.cache

@@ -110,3 +110,32 @@ def test_a_yaml_syntax_error_is_one_line(tmp_path, capsys):
     assert main(["run", "--config", str(bad), "--no-meshcat"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "not valid YAML" in err[0] and str(bad) in err[0]
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["--plot", "/proc/nope/x.png"], "--plot"),
+        (["--plot", "out.jpgg"], "unknown file type '.jpgg'"),
+        (["--csv", "/proc/x.csv"], "cannot be written"),
+    ],
+)
+def test_an_output_that_cannot_be_written_is_refused_before_simulating(
+    argv, needle, capsys, monkeypatch
+):
+    import drake_control
+
+    def fail(*args, **kwargs):
+        raise AssertionError("the CLI simulated although the output cannot be written")
+
+    monkeypatch.setattr(drake_control, "simulate", fail)
+    assert main(["run", "joint-pd", "--no-meshcat", *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0], err
+
+
+def test_plots_take_the_format_of_their_suffix(tmp_path):
+    path = tmp_path / "run.pdf"
+    argv = ["run", "joint-pd", "--robot", "planar2", "--duration", "0.1", "--no-meshcat"]
+    assert main([*argv, "--quiet", "--plot", str(path)]) == 0
+    assert path.read_bytes()[:5] == b"%PDF-"

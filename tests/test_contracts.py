@@ -136,3 +136,11 @@ def test_a_plain_simulator_of_the_diagram_is_the_scenario(name):
     assert np.array_equal(state[:n], result.q[-1]) and np.array_equal(state[n:], result.v[-1])
     logged = scenario.loggers["state"].FindLog(context).data().T
     assert np.array_equal(logged[:, :n], result.q)
+
+
+@pytest.mark.parametrize("name", scenario_names())
+def test_every_metric_is_documented(name):
+    from drake_control.results import METRICS
+
+    result = simulate(load_scenario(name, robot="planar2", duration=0.1))
+    assert set(result.metrics) <= set(METRICS), set(result.metrics) - set(METRICS)

@@ -189,7 +189,7 @@ def test_cli_run_writes_plot_csv_and_self_contained_html(tmp_path, capsys):
     result = simulate(load_scenario("joint-pd", robot="planar2", duration=0.5))
     names, table = csv_columns(result)
     lines = csv.read_text().splitlines()
-    assert lines[0].startswith("t,") and lines[0].split(",") == names
+    assert lines[0].startswith("t [s],") and lines[0].split(",") == names
     assert len(lines) - 1 == result.t.size == 501
     written = np.loadtxt(csv, delimiter=",", skiprows=1)
     assert written.shape == (result.t.size, len(names))
@@ -258,3 +258,21 @@ def test_cli_compare_writes_a_comparison_png(tmp_path, capsys):
     assert_reasonable_png(png, panels=2)  # planar2: joint and position error norms
     for name in SECTIONS["joint"]:
         assert f"| {name} |" in out
+
+
+def test_the_csv_header_names_units_and_numbers_joints_from_one():
+    result = simulate(load_scenario("force-direct", robot="arm6", duration=0.02))
+    names, table = csv_columns(result)
+    assert names[0] == "t [s]" and table.shape == (result.t.size, len(names))
+    for name in (
+        "q_1 [rad]",
+        "v_6 [rad/s]",
+        "x_x [m]",
+        "x_phi [rad]",
+        "force_measured_x [N]",
+        "torque_measured_psi [N m]",
+        "force_contact_z [N]",
+        "actuation_6 [N m]",
+    ):
+        assert name in names, name
+    assert not any(name.startswith(("q_0", "force_measured_phi")) for name in names)

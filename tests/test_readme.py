@@ -20,3 +20,53 @@ def test_ci_runs_the_readme_test_command():
     command = "python -m pytest -q"
     assert f'pip install -e ".[test]" && {command}' in README
     assert f"\n{command}\n" in (ROOT / ".ci" / "run").read_text()
+
+
+def test_every_config_key_and_metric_is_explained():
+    import dataclasses
+
+    from drake_control import ScenarioConfig, WallConfig
+    from drake_control.results import METRICS
+
+    for field in dataclasses.fields(ScenarioConfig):
+        if field.name != "wall":
+            assert f"| `{field.name}` |" in README, field.name
+    for field in dataclasses.fields(WallConfig):
+        assert f"| `wall.{field.name}` |" in README, field.name
+    for name in METRICS:
+        assert f"| `{name}` |" in README, name
+
+
+def test_the_yaml_example_loads(tmp_path):
+    from drake_control import load_scenario_file
+
+    (block,) = re.findall(r"```yaml\n(.*?)```", README, re.DOTALL)
+    path = tmp_path / "example.yaml"
+    path.write_text(block)
+    config = load_scenario_file(str(path))
+    assert config.controller == "force-parallel" and config.wall.offset == 0.02
+
+
+def _table_rows(text: str, first_law: str) -> list[list[str]]:
+    """The rows of the Markdown table whose first row starts with `first_law`."""
+    lines = text.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(f"| {first_law} |"))
+    rows = []
+    for line in lines[start:]:
+        if not line.startswith("|"):
+            break
+        rows.append([cell.strip() for cell in line.strip("|").split("|")])
+    return rows
+
+
+def test_the_joint_table_is_what_compare_prints(capsys):
+    """The README's joint-space table, regenerated: every number but the
+    machine-dependent real-time factor is what `drake-control compare joint` prints."""
+    from drake_control.cli import main
+
+    assert main(["compare", "joint", "--quiet"]) == 0
+    printed = _table_rows(capsys.readouterr().out, "joint-pd")
+    documented = _table_rows(README, "joint-pd")
+    assert len(printed) == len(documented) == 4
+    for ours, theirs in zip(printed, documented, strict=True):
+        assert ours[:-1] == theirs[:-1], (ours, theirs)
