@@ -267,3 +267,26 @@ def test_task_paths_play_in_cpp_as_their_exact_definition(shape):
         exact = path.evaluate(min(max(t, 0.0), path.duration))
         for played, expected, tol in zip(_played(source, t), exact, tolerance, strict=True):
             np.testing.assert_allclose(played, expected, rtol=0, atol=tol)
+
+
+def test_a_task_law_pressing_the_wall_reports_its_contact_force():
+    """Pure position control aimed into the wall (reference "position"): its
+    metrics carry the contact force, and its plot has a contact panel."""
+    from drake_control import WallConfig
+    from drake_control.plotting import plot_result
+
+    result = simulate(
+        load_scenario(
+            "task-inverse-dynamics",
+            robot="planar2",
+            reference="position",
+            natural_frequency=60.0,
+            duration=2.0,
+            wall=WallConfig(offset=-0.01),
+        )
+    )
+    assert result.metrics["steady_contact_force_N"] > 20.0
+    assert result.metrics["max_contact_force_N"] >= result.metrics["steady_contact_force_N"]
+    assert 0 < result.metrics["contact_fraction"] < 1
+    titles = [axes.get_title(loc="left") for axes in plot_result(result, kind="task").axes]
+    assert "Contact force along the wall normal" in titles
