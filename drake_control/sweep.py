@@ -244,8 +244,9 @@ def sweep(
             rows[index[future.key]] = row
             failed += row["status"] != STATUS_OK
             runs[worker] = runs.get(worker, 0) + 1
-            if worker is not None and runs[worker] == POINTS_PER_WORKER and done < len(points):
+            if worker is not None and runs[worker] >= POINTS_PER_WORKER and done < len(points):
                 client.restart_workers([worker], raise_for_error=False)
+                runs[worker] = 0  # a nanny may restart it at the same address
             if progress is not None:
                 elapsed = time.perf_counter() - start
                 progress(done, len(points), failed, elapsed / done * (len(points) - done))
