@@ -26,7 +26,7 @@ import numpy as np
 from pydrake.systems.analysis import InitializeParams, Simulator
 from pydrake.systems.framework import Context, Diagram
 
-from drake_control.config import ScenarioConfig
+from drake_control.config import ScenarioConfig, control_period
 from drake_control.errors import InputError
 from drake_control.predictions import Prediction, contact_stiffness, predictions
 from drake_control.scenario import Scenario, build_scenario
@@ -181,11 +181,6 @@ def _only_loggers_are_abstract(scenario: Scenario, context: Context) -> bool:
         if system.GetMyContextFromRoot(context).num_abstract_states() and id(system) not in loggers:
             return False
     return True
-
-
-def control_period(config: ScenarioConfig) -> float:
-    """The period P of a scenario's step map [s]."""
-    return config.control_period or config.time_step
 
 
 def operating_point(scenario: Scenario, at: float) -> Simulator:

@@ -164,20 +164,24 @@ def _overrides(args) -> dict:
     return overrides
 
 
+def _status_line(line: str, last: bool):
+    """Prints a progress line on stderr: redrawn in place on a terminal (with a
+    newline after the last one), one line each otherwise."""
+    if sys.stderr.isatty():
+        print(f"\r{line}", end="\n" if last else "", file=sys.stderr, flush=True)
+    else:
+        print(line, file=sys.stderr, flush=True)
+
+
 class _Progress:
     """Prints simulated time and real-time factor on stderr."""
 
     def __init__(self, label: str):
         self.label = label
-        self.tty = sys.stderr.isatty()
 
     def __call__(self, t: float, duration: float, real_time_factor: float):
         line = f"{self.label}: t = {t:5.2f} / {duration:.2f} s ({real_time_factor:.1f}x real time)"
-        if self.tty:
-            end = "\n" if t >= duration - 1e-9 else ""
-            print(f"\r{line}", end=end, file=sys.stderr, flush=True)
-        else:
-            print(line, file=sys.stderr, flush=True)
+        _status_line(line, last=t >= duration - 1e-9)
 
 
 def _progress_for(config, quiet: bool, label: str):
@@ -239,16 +243,10 @@ def _config(args):
     return scenarios.load_scenario(args.name, **_overrides(args))
 
 
-class _SweepProgress:
+def _sweep_progress(done: int, total: int, failed: int, seconds_left: float):
     """Prints points done, failures and the time left on stderr."""
-
-    def __init__(self):
-        self.tty = sys.stderr.isatty()
-
-    def __call__(self, done: int, total: int, failed: int, seconds_left: float):
-        line = f"sweep: {done}/{total} points, {failed} failed, about {seconds_left:.0f} s left"
-        end = "\n" if done == total or not self.tty else ""
-        print(f"\r{line}" if self.tty else line, end=end, file=sys.stderr, flush=True)
+    line = f"sweep: {done}/{total} points, {failed} failed, about {seconds_left:.0f} s left"
+    _status_line(line, last=done == total)
 
 
 def _sweep(args) -> int:
@@ -271,7 +269,7 @@ def _sweep(args) -> int:
         seeds=args.seeds,
         workers=args.workers,
         scheduler=args.scheduler,
-        progress=None if args.quiet else _SweepProgress(),
+        progress=None if args.quiet else _sweep_progress,
         on_cluster=on_cluster,
     )
     keys = [v.key for v in varies] + (["seed"] if args.seeds > 1 else [])

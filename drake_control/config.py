@@ -269,6 +269,12 @@ def scenario_names() -> list[str]:
     return list(SCENARIOS)
 
 
+def control_period(config: "ScenarioConfig") -> float:
+    """The controller's sampling period [s]: `control_period`, or the plant's
+    step where the controller runs every step."""
+    return config.control_period or config.time_step
+
+
 def default_reference(config: "ScenarioConfig") -> str:
     """The reference motion `config` runs: its own or its scenario's default."""
     return config.reference or scenario_spec(config.controller).reference

@@ -5,13 +5,10 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from pydrake.multibody.plant import ContactResults, MultibodyPlant
-from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import AffineSystem
+from pydrake.systems.framework import Context
 
-from drake_control.config import SCENARIOS
+from drake_control.config import SCENARIOS, control_period
 from drake_control.kinematics import ANGLE_AXES, wrap_angle
-from drake_control.wrist_sensor import WeldReaction
 
 FORCE_TOLERANCE = 0.05
 """Relative band around the force reference that counts as reached."""
@@ -52,120 +49,6 @@ METRICS: dict[str, str] = {
 }
 """Every metric a Result can carry, with its meaning and unit (the CLI's help
 and the README list these)."""
-
-
-class ContactForceMonitor(LeafSystem):
-    """Ground truth for logging: the total contact force on the wall, world frame [N].
-
-    Sums the hydroelastic (and point-contact fallback) forces of
-    ``ContactResults`` that act on the model instance "wall": the check of
-    `WallForce`, which the scenarios log (the same to 1e-9 N, tested, and
-    without a walk over the contact surfaces every step). For logging only:
-    controllers use `WristForceSensor`.
-
-    .. pydrake_system::
-
-        name: ContactForceMonitor
-        input_ports:
-        - contact_results
-        output_ports:
-        - force_on_wall
-    """
-
-    def __init__(self, plant: MultibodyPlant):
-        super().__init__()
-        wall = plant.GetModelInstanceByName("wall")
-        wall_bodies = plant.GetBodyIndices(wall)
-        self._wall_body_indices = {int(b) for b in wall_bodies}
-        self._wall_geometries = {
-            g for b in wall_bodies for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))
-        }
-        self._input = self.DeclareAbstractInputPort(
-            "contact_results", plant.get_contact_results_output_port().Allocate()
-        )
-        self._output = self.DeclareVectorOutputPort(
-            "force_on_wall",
-            3,
-            self._CalcForce,
-            prerequisites_of_calc={self.all_input_ports_ticket()},
-        )
-
-    def get_input_port(self):
-        return self._input
-
-    def get_output_port(self):
-        return self._output
-
-    def _CalcForce(self, context: Context, output: BasicVector):
-        results: ContactResults = self._input.Eval(context)
-        total = np.zeros(3)
-        for i in range(results.num_hydroelastic_contacts()):
-            info = results.hydroelastic_contact_info(i)
-            surface = info.contact_surface()
-            force_on_A = info.F_Ac_W().translational()  # A: the body of geometry M
-            if surface.id_M() in self._wall_geometries:
-                total += force_on_A
-            elif surface.id_N() in self._wall_geometries:
-                total -= force_on_A
-        for i in range(results.num_point_pair_contacts()):
-            info = results.point_pair_contact_info(i)
-            force_on_B = info.contact_force()
-            if int(info.bodyB_index()) in self._wall_body_indices:
-                total += force_on_B
-            elif int(info.bodyA_index()) in self._wall_body_indices:
-                total -= force_on_B
-        output.SetFromVector(total)
-
-
-class WallForce(Diagram):
-    """Ground truth for logging: the total contact force on the wall, world frame [N].
-
-    The wall is welded to the world and at rest, so the contact force on it
-    balances the weld's reaction and its weight: f = -(F_weld + m g). The
-    weld's reaction comes from the plant's reaction-force output, which the
-    wrist sensor evaluates anyway (no second walk over ``ContactResults``;
-    `ContactForceMonitor` computes the same from them, and the tests check
-    the two agree). For logging only: controllers use `WristForceSensor`.
-
-    .. pydrake_system::
-
-        name: WallForce
-        input_ports:
-        - reaction_forces
-        output_ports:
-        - force_on_wall
-    """
-
-    def __init__(self, plant: MultibodyPlant):
-        super().__init__()
-        wall = plant.GetModelInstanceByName("wall")
-        (body,) = [plant.get_body(b) for b in plant.GetBodyIndices(wall)]
-        weld = next(
-            plant.get_joint(j)
-            for j in plant.GetJointIndices(wall)
-            if plant.get_joint(j).child_body().index() == body.index()
-        )
-        context = plant.CreateDefaultContext()
-        R_WJc = weld.frame_on_child().CalcRotationMatrixInWorld(context).matrix()
-        weight_W = body.default_mass() * plant.gravity_field().gravity_vector()
-        builder = DiagramBuilder()
-        reaction = builder.AddNamedSystem("weld", WeldReaction(plant, weld))
-        # force_on_wall = -R_WJc [0 I] [torque; force]_Jc - m g.
-        D = -R_WJc @ np.hstack([np.zeros((3, 3)), np.eye(3)])
-        balance = builder.AddNamedSystem(
-            "balance",
-            AffineSystem(np.zeros((0, 0)), np.zeros((0, 6)), [], np.zeros((3, 0)), D, -weight_W),
-        )
-        builder.Connect(reaction.get_output_port(), balance.get_input_port())
-        builder.ExportInput(reaction.get_input_port(), "reaction_forces")
-        builder.ExportOutput(balance.get_output_port(), "force_on_wall")
-        builder.BuildInto(self)
-
-    def get_input_port(self):
-        return self.GetInputPort("reaction_forces")
-
-    def get_output_port(self):
-        return self.GetOutputPort("force_on_wall")
 
 
 @dataclasses.dataclass
@@ -289,7 +172,7 @@ def make_result(scenario, context: Context, wall_time: float) -> Result:
                 for a in plant.GetJointActuatorIndices(scenario.robot_instance)
             ]
         ],
-        control_period=config.control_period or config.time_step,
+        control_period=control_period(config),
         force_reference=config.force_reference,
     )
     result.metrics = compute_metrics(result)

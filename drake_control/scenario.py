@@ -39,6 +39,7 @@ from drake_control.controller_base import SampleAndHold
 from drake_control.errors import InputError
 from drake_control.force_control import ForceAdmittance, ParallelComposition
 from drake_control.gains import task_inertia
+from drake_control.ground_truth import WallForce
 from drake_control.kinematics import TaskSpace
 from drake_control.laws import LawSetup
 from drake_control.models import (
@@ -49,7 +50,6 @@ from drake_control.models import (
     make_controller_model,
 )
 from drake_control.references import force_ramp, joint_trajectory, task_reference_source
-from drake_control.results import WallForce
 from drake_control.robot_setups import ROBOT_SETUPS, joint_waypoint_trajectory, task_path
 from drake_control.wrist_sensor import WristForceSensor
 
@@ -119,6 +119,7 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
     add_payload(plant, robot, config.payload_mass)
     add_wall(plant, config.wall)
     plant.Finalize()
+    radius = tip_radius(plant, scene_graph, robot)
 
     model = make_controller_model(
         config.robot, payload_mass=config.model_payload_mass, mass_scale=config.model_mass_scale
@@ -151,7 +152,6 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
         )
         path_source = None
     else:
-        radius = tip_radius(plant, scene_graph, robot)
         path = task_path(config, robot_setup, reference, radius)
         q0 = task.solve_ik(path.start, home_q)
         path_source = builder.AddNamedSystem("task_reference", task_reference_source(path))
@@ -235,7 +235,7 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
         robot_instance=robot,
         q0=q0,
         loggers=loggers,
-        tip_radius=tip_radius(plant, scene_graph, robot),
+        tip_radius=radius,
         meshcat=meshcat,
         sensor=sensor,
         admittance=admittance,

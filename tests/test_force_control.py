@@ -317,7 +317,7 @@ def test_the_logged_contact_force_is_that_of_the_contact_results(robot, controll
     from pydrake.systems.analysis import Simulator
 
     from drake_control import build_scenario
-    from drake_control.results import ContactForceMonitor
+    from drake_control.ground_truth import ContactForceMonitor
 
     scenario = build_scenario(load_scenario(controller, robot=robot, duration=2.5))
     monitor = ContactForceMonitor(scenario.plant)

@@ -14,6 +14,7 @@ The working range is 2-50 N on walls of 0.1x-30x the nominal modulus, except
 import pytest
 
 from drake_control import WallConfig, load_scenario, simulate
+from drake_control.config import control_period
 from drake_control.results import CHATTER_TOLERANCE, alternation
 
 E0 = WallConfig().hydroelastic_modulus
@@ -76,7 +77,7 @@ def test_the_force_loop_holds_the_force_without_chatter(name, robot, force, modu
     config = load_scenario(
         name, robot=robot, force_reference=float(force), wall=wall, duration=DURATION, **extra
     )
-    n = judge(simulate(config), force, config.control_period or config.time_step)
+    n = judge(simulate(config), force, control_period(config))
     report = ", ".join(f"{k} {v:.3g}" for k, v in n.items())
     # Ripple: std under 0.5 % of the reference (or 0.02 N for the small ones).
     assert n["std"] < max(0.005 * force, 0.02), report
