@@ -16,8 +16,9 @@ from pathlib import Path
 
 from drake_control.config import COMPARE_REFERENCES, SECTIONS
 from drake_control.errors import InputError, SimulationDiverged
-from drake_control.models import ROBOTS
+from drake_control.models import ROBOTS, check_robot
 from drake_control.results import CHATTER_TOLERANCE, METRICS, STEADY_WINDOW
+from drake_control.robot_file import RobotOptions
 
 
 class UsageError(InputError):
@@ -146,22 +147,68 @@ def _make_parser() -> argparse.ArgumentParser:
 
 
 def _add_common(parser):
-    parser.add_argument("--robot", metavar="R", help=f"one of: {', '.join(ROBOTS)}")
+    parser.add_argument(
+        "--robot", metavar="R", help=f"one of: {', '.join(ROBOTS)}, or a .urdf or .sdf file"
+    )
+    parser.add_argument(
+        "--flange", metavar="FRAME", help="the robot file's frame that carries sensor and tool"
+    )
+    parser.add_argument(
+        "--lock",
+        metavar="JOINT=VALUE",
+        action="append",
+        default=[],
+        help="weld a joint of the robot file at a position [rad or m] (fingers); repeatable",
+    )
+    parser.add_argument(
+        "--package",
+        metavar="NAME=FOLDER",
+        action="append",
+        default=[],
+        help="the folder of the robot file's package://NAME URIs; repeatable",
+    )
     parser.add_argument("--duration", metavar="S", type=float, help="simulated time [s]")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
-def _overrides(args) -> dict:
+def _overrides(args, options: RobotOptions | None = None) -> dict:
+    """The fields that `args` sets; --lock and --package add to `options`."""
+    options = options or RobotOptions()
     overrides = {}
     if args.robot is not None:
-        if args.robot not in ROBOTS:
-            raise UsageError(f"unknown robot {args.robot!r}; valid robots: {', '.join(ROBOTS)}")
-        overrides["robot"] = args.robot
+        overrides["robot"] = check_robot(args.robot)
+    if args.flange is not None:
+        overrides["flange"] = args.flange
+    if args.lock or args.package:
+        locked = {k: _number(f"--lock {k}", v) for k, v in _pairs("--lock", args.lock)}
+        packages = dict(_pairs("--package", args.package))
+        overrides["robot_options"] = dataclasses.replace(
+            options,
+            locked_joints={**options.locked_joints, **locked},
+            packages={**options.packages, **packages},
+        )
     if args.duration is not None:
         if not (math.isfinite(args.duration) and args.duration > 0):
             raise UsageError(f"--duration must be a finite time > 0 s, got {args.duration}")
         overrides["duration"] = args.duration
     return overrides
+
+
+def _pairs(flag: str, values: list[str]) -> list[tuple[str, str]]:
+    pairs = []
+    for value in values:
+        key, equals, rest = value.partition("=")
+        if not key or not equals:
+            raise UsageError(f"{flag} takes NAME=VALUE, got {value!r}")
+        pairs.append((key, rest))
+    return pairs
+
+
+def _number(what: str, text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise UsageError(f"{what} must be a number, got {text!r}") from None
 
 
 def _status_line(line: str, last: bool):
@@ -231,7 +278,7 @@ def _config(args):
 
     if args.config:
         config = scenarios.load_scenario_file(args.config)
-        config = dataclasses.replace(config, **_overrides(args))
+        config = dataclasses.replace(config, **_overrides(args, config.robot_options))
         from drake_control.config import validate
 
         return validate(config)

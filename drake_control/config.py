@@ -16,6 +16,7 @@ from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
 from drake_control import laws
 from drake_control.errors import InputError
 from drake_control.models import WallConfig, check_robot
+from drake_control.robot_file import RobotOptions, is_robot_file
 
 
 @dataclasses.dataclass
@@ -23,7 +24,15 @@ class ScenarioConfig:
     """Everything that defines a run; loadable from YAML (`yaml_load_typed`)."""
 
     robot: str = "arm6"
-    """"arm6" or "planar2"."""
+    """"arm6", "planar2", or the path of a URDF or SDF file (`robot_file`)."""
+
+    flange: str = ""
+    """The frame of a robot from a file where the wrist sensor and the tool
+    are welded (its flange); unused for the shipped robots."""
+
+    robot_options: RobotOptions = dataclasses.field(default_factory=RobotOptions)
+    """What a robot from a file needs beyond the file: package folders,
+    locked joints, effort limits, damping, home pose, task axes."""
 
     controller: str = "joint-pd"
     """The law, one of `scenario_names()`."""
@@ -145,6 +154,12 @@ def validate(config: ScenarioConfig) -> ScenarioConfig:
     if not isinstance(config, ScenarioConfig):
         raise InputError(f"expected a ScenarioConfig, got {config!r}")
     check_robot(config.robot)
+    if config.flange and not is_robot_file(config.robot):
+        raise InputError(
+            f"ScenarioConfig.flange is for a robot from a URDF or SDF file; {config.robot} "
+            f"has its own"
+        )
+    _check_robot_options(config.robot_options)
     spec = scenario_spec(config.controller)
     if config.reference and config.reference not in spec.references:
         raise InputError(
@@ -185,6 +200,17 @@ def validate(config: ScenarioConfig) -> ScenarioConfig:
         raise InputError(f"ScenarioConfig.wall must be a WallConfig, got {config.wall!r}")
     config.wall.__post_init__()
     return config
+
+
+def _check_robot_options(options: RobotOptions):
+    if not isinstance(options, RobotOptions):
+        raise InputError(f"ScenarioConfig.robot_options must be a RobotOptions, got {options!r}")
+    _check_finite_number("robot_options.joint_damping", options.joint_damping, minimum=0.0)
+    for name in ("effort_limits", "home_pose", "ik_guess"):
+        for value in getattr(options, name):
+            _check_finite_number(f"robot_options.{name}", value)
+    for name, value in options.locked_joints.items():
+        _check_finite_number(f"robot_options.locked_joints[{name!r}]", value)
 
 
 # --------------------------------------------------------------------------

@@ -14,6 +14,7 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 
 from drake_control.controller_base import as_gain
+from drake_control.errors import InputError
 from drake_control.gains import joint_gains, task_gains, unit_gains
 from drake_control.joint_control import (
     JointInverseDynamicsController,
@@ -87,7 +88,21 @@ def transposed_jacobian(setup: LawSetup):
     return TransposedJacobianController(setup.task, kp, setup.optional_kd())
 
 
+def _require_square_jacobian(setup: LawSetup, equation: str):
+    """The laws with J^-1 take an arm with as many joints as task axes: for a
+    redundant one the chapter's J^-1 does not exist (a pseudo-inverse would
+    leave its self-motion uncontrolled), so they refuse it."""
+    n, m = setup.model.num_velocities(), setup.task.num_axes
+    if n != m:
+        raise InputError(
+            f"{setup.config.controller} ({equation}) needs J^-1, and this robot has n = {n} "
+            f"joints for m = {m} task axes; task-transposed-jacobian (7.23), task-pd-gravity "
+            f"(7.30) and the joint-space laws take it"
+        )
+
+
 def inverse_jacobian(setup: LawSetup):
+    _require_square_jacobian(setup, "7.27")
     kp, _ = setup.gains(joint_gains(setup.model, setup.q0, *setup.bandwidth()), uses_kd=False)
     return InverseJacobianController(setup.task, kp, setup.optional_kd())
 
@@ -98,6 +113,7 @@ def task_pd_gravity(setup: LawSetup):
 
 
 def task_inverse_dynamics(setup: LawSetup):
+    _require_square_jacobian(setup, "7.40" if setup.family == "task" else "7.40, 7.46")
     kp, kd = setup.gains(unit_gains(setup.task.num_axes, *setup.bandwidth()))
     return TaskInverseDynamicsController(
         setup.task, kp, kd, use_measured_force=setup.family == "force"

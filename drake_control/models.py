@@ -18,9 +18,11 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, SpatialInertia, UnitInertia
 
 from drake_control.errors import InputError
+from drake_control.robot_file import RobotOptions, add_robot_file, is_robot_file
 
 ROBOTS = ("arm6", "planar2")
-"""The robot names that `add_robot` and `make_controller_model` accept."""
+"""The shipped robots' names; `add_robot` and `make_controller_model` also
+take the path of a URDF or SDF file (`drake_control.robot_file`)."""
 
 TOOL_FRAME = "tool_tip"
 SENSOR_JOINT = "ft_sensor"
@@ -53,17 +55,20 @@ def make_parser(plant: MultibodyPlant) -> Parser:
 
 
 def check_robot(robot: str) -> str:
-    """Returns `robot` if it names a shipped robot, else raises ValueError."""
-    if robot not in ROBOTS:
-        raise InputError(f"unknown robot {robot!r}; valid robots: {', '.join(ROBOTS)}")
+    """Returns `robot` if it names a shipped robot or a URDF/SDF file, else
+    raises InputError."""
+    if robot not in ROBOTS and not is_robot_file(robot):
+        raise InputError(
+            f"unknown robot {robot!r}; valid robots: {', '.join(ROBOTS)}, or a .urdf or .sdf file"
+        )
     return robot
 
 
-def _edited_sdf(robot: str, mass_scale: float, tip_resolution_hint: float | None) -> str:
-    """Returns the robot's SDF with every link's mass and inertia times
+def _edited_sdf(model: str, mass_scale: float, tip_resolution_hint: float | None) -> str:
+    """Returns the shipped SDF `model` with every link's mass and inertia times
     `mass_scale` and, if given, the tool tip's hydroelastic resolution hint."""
     ET.register_namespace("drake", _DRAKE_NS)
-    tree = ET.parse(models_dir() / f"{robot}.sdf")
+    tree = ET.parse(models_dir() / f"{model}.sdf")
     for inertial in tree.iter("inertial"):
         for element in [inertial.find("mass"), *inertial.find("inertia")]:
             element.text = repr(float(element.text) * mass_scale)
@@ -80,18 +85,24 @@ def add_robot(
     *,
     mass_scale: float = 1.0,
     tip_resolution_hint: float | None = None,
+    flange: str = "",
+    options: RobotOptions | None = None,
 ) -> ModelInstanceIndex:
-    """Adds `robot` ("arm6" or "planar2") to `plant`, base welded to world.
+    """Adds `robot` to `plant`, base welded to world.
 
     Args:
         plant: an unfinalized plant.
-        robot: one of `ROBOTS`.
-        X_WB: pose of the robot's base in world (identity by default).
+        robot: one of `ROBOTS`, or a URDF or SDF file whose robot gets the
+            scenarios' tool on its frame `flange` (`drake_control.robot_file`).
+        X_WB: pose of the robot's base in world (identity by default; a file
+            that welds its base to world itself keeps its own).
         mass_scale: factor on every link's mass and inertia (a model error).
         tip_resolution_hint: edge length [m] of the rigid tip's hydroelastic
             mesh; None keeps the model's 0.02 m (the contact force of the
             force scenarios is within 0.1 % of that at 0.005 m, see
             tests/test_force_control.py).
+        flange, options: the flange frame and the `RobotOptions` of a robot
+            from a file.
 
     Returns:
         The model instance, named after the robot.
@@ -106,6 +117,10 @@ def add_robot(
             raise InputError(
                 f"tip_resolution_hint must be finite and > 0 m, got {tip_resolution_hint}"
             )
+    if is_robot_file(robot):
+        tool = _edited_sdf("tool", mass_scale, tip_resolution_hint)
+        options = options or RobotOptions()
+        return add_robot_file(plant, robot, flange, options, tool, SENSOR_JOINT, X_WB, mass_scale)
     parser = make_parser(plant)
     if mass_scale == 1.0 and tip_resolution_hint is None:
         (instance,) = parser.AddModels(url=f"package://drake_control/{robot}.sdf")
@@ -135,24 +150,46 @@ def add_payload(plant: MultibodyPlant, instance: ModelInstanceIndex, mass: float
         instance,
         SpatialInertia(mass=mass, p_PScm_E=np.zeros(3), G_SP_E=UnitInertia(0.0, 0.0, 0.0)),
     )
-    plant.WeldFrames(
-        plant.GetFrameByName(TOOL_FRAME, instance), body.body_frame(), RigidTransform()
-    )
+    plant.WeldFrames(tool_tip_frame(plant, instance), body.body_frame(), RigidTransform())
     return body
 
 
+def tool_instance(plant: MultibodyPlant, robot: ModelInstanceIndex) -> ModelInstanceIndex:
+    """The model instance that holds the tool of `robot`: the robot's own for a
+    shipped robot, the one `add_robot` added beside a robot from a file."""
+    if plant.HasFrameNamed(TOOL_FRAME, robot):
+        return robot
+    return plant.GetModelInstanceByName(f"{plant.GetModelInstanceName(robot)}_tool")
+
+
+def tool_tip_frame(plant: MultibodyPlant, robot: ModelInstanceIndex):
+    """The ``tool_tip`` frame of `robot`'s tool."""
+    return plant.GetFrameByName(TOOL_FRAME, tool_instance(plant, robot))
+
+
+def sensor_joint(plant: MultibodyPlant, robot: ModelInstanceIndex):
+    """The weld ``ft_sensor`` between `robot`'s flange and its tool."""
+    return plant.GetJointByName(SENSOR_JOINT, tool_instance(plant, robot))
+
+
 def make_controller_model(
-    robot: str, *, payload_mass: float = 0.0, mass_scale: float = 1.0
+    robot: str,
+    *,
+    payload_mass: float = 0.0,
+    mass_scale: float = 1.0,
+    flange: str = "",
+    options: RobotOptions | None = None,
 ) -> MultibodyPlant:
     """Returns the controller's own model of `robot` (the chapter's hatted model).
 
-    A finalized, continuous MultibodyPlant of the robot alone, with gravity,
-    joint damping and, if `payload_mass` > 0, a point mass [kg] at
-    ``tool_tip``; `mass_scale` multiplies every link's mass and inertia (a
+    A finalized, continuous MultibodyPlant of the robot alone (made as
+    `add_robot` makes it, `flange` and `options` for a robot from a file),
+    with gravity, joint damping and, if `payload_mass` > 0, a point mass [kg]
+    at ``tool_tip``; `mass_scale` multiplies every link's mass and inertia (a
     model error). It has no scene graph and no wall.
     """
     model = MultibodyPlant(time_step=0.0)
-    instance = add_robot(model, robot, mass_scale=mass_scale)
+    instance = add_robot(model, robot, mass_scale=mass_scale, flange=flange, options=options)
     add_payload(model, instance, payload_mass)
     model.Finalize()
     return model

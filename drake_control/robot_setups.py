@@ -1,9 +1,11 @@
-"""The shipped robots' scenario setups: start poses, branches and default motions.
+"""The robots' scenario setups: start poses, branches and default motions.
 
 A `RobotSetup` says what a scenario needs to know of a robot beyond its
 model file: its task axes, the tool's home pose 2.5 cm before the nominal
 wall, an IK guess on the intended branch, and the offsets of its motions;
-`task_path` and `joint_waypoint_trajectory` turn them into references.
+`task_path` and `joint_waypoint_trajectory` turn them into references. The
+shipped robots' setups are written out; `robot_setup` derives one for a
+robot from a file (`derive_setup`).
 """
 
 from __future__ import annotations
@@ -14,7 +16,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_control.kinematics import AXES
+from drake_control.errors import InputError
+from drake_control.kinematics import AXES, TaskSpace, check_axes
 from drake_control.models import check_robot
 from drake_control.references import (
     Circle,
@@ -146,8 +149,131 @@ def task_path(
     raise AssertionError(reference)
 
 
-def joint_waypoint_trajectory(robot: str, home_q: np.ndarray) -> PiecewisePolynomial:
-    """The joint scenarios' reference "waypoints": the robot's waypoint offsets
+def joint_waypoint_trajectory(setup: RobotSetup, home_q: np.ndarray) -> PiecewisePolynomial:
+    """The joint scenarios' reference "waypoints": the setup's waypoint offsets
     from `home_q`, one segment each after a rest."""
-    waypoints = np.asarray(home_q) + np.array(ROBOT_SETUPS[check_robot(robot)].joint_offsets)
+    waypoints = np.asarray(home_q) + np.array(setup.joint_offsets)
     return joint_trajectory(waypoints, _SEGMENT, hold=_HOLD)
+
+
+HOME_GAP = 0.025
+"""[m] between the tool tip's surface at home and the nominal wall."""
+
+
+def robot_setup(config: ScenarioConfig, model, tip_radius: float) -> RobotSetup:
+    """The setup of `config.robot`: a shipped robot's own, or the one derived
+    for a robot from a file on its controller model `model`."""
+    robot = check_robot(config.robot)
+    if robot in ROBOT_SETUPS:
+        return ROBOT_SETUPS[robot]
+    options = config.robot_options
+    key = (robot, config.flange, repr(options), config.wall.distance, tip_radius)
+    if key not in _DERIVED:
+        _DERIVED[key] = derive_setup(model, options, config.wall.distance, tip_radius)
+    return _DERIVED[key]
+
+
+_DERIVED: dict[tuple, RobotSetup] = {}
+"""The derived setups, by what they are derived from (a search takes ~1 s)."""
+
+# The motions of a derived setup, as for arm6 (task axes x y z phi theta psi):
+# away from the wall and back, the circle in the wall's plane, the slide along y.
+_LINE_OFFSET = (-0.08, 0.12, 0.10, 0.0, 0.15, -0.25)
+_WAYPOINT_DISPLACEMENTS = (_LINE_OFFSET, (-0.10, -0.10, -0.06, 0.0, -0.10, 0.20))
+_FACING_WALL = (_HALF_PI, 0.0, _HALF_PI)
+"""(phi, theta, psi) of a tool along +x, into the wall (as arm6's home)."""
+_HOME_HEIGHTS = np.linspace(0.1, 0.7, 7)
+_RANDOM_GUESSES = 12
+
+
+def derive_setup(model, options, wall_distance: float, tip_radius: float) -> RobotSetup:
+    """Derives a robot's setup from its controller model: the home pose faces
+    the wall 2.5 cm before it, at the height (y = 0) and on the IK branch,
+    searched from seeded guesses, where the arm is farthest from a
+    singularity (largest smallest singular value of J) and every motion of
+    the scenarios is reachable."""
+    n = model.num_positions()
+    axes = check_axes(options.task_axes or AXES)
+    if len(axes) > n:
+        raise InputError(
+            f"the robot has {n} joints for {len(axes)} task axes; give "
+            f"robot_options.task_axes (at most {n} of {', '.join(AXES)})"
+        )
+    task = TaskSpace(model, axes=axes)
+    rows = [AXES.index(a) for a in axes]
+    line = np.array(_LINE_OFFSET)[rows]
+    circle = (tuple(np.eye(6)[1][rows]), tuple(np.eye(6)[2][rows]))
+    guesses = [np.asarray(options.ik_guess, float)] if options.ik_guess else _guesses(model)
+    if options.home_pose:
+        homes = [np.asarray(options.home_pose, float)]
+    else:
+        x = wall_distance - tip_radius - HOME_GAP
+        homes = [np.array([x, 0.0, z, *_FACING_WALL])[rows] for z in _HOME_HEIGHTS]
+    candidates = []
+    for home in homes:
+        for guess in guesses:
+            try:
+                q = _nearest_zero(model, task.solve_ik(home, guess))
+            except ValueError:
+                continue
+            score = np.linalg.svd(task.jacobian(_context(task, q)), compute_uv=False)[-1]
+            candidates.append((score, home, q))
+    best = None
+    for _, home, q in sorted(candidates, key=lambda c: -c[0]):
+        try:
+            ends = [task.solve_ik(home + d, q) for d in _displacements(line, circle, rows)]
+        except ValueError:
+            continue
+        best = home, q, ends
+        break
+    if best is None:
+        raise InputError(
+            f"no reachable home pose facing the wall at x = {wall_distance} m (tool tip "
+            f"{HOME_GAP} m before it, y = 0): move the wall (wall.distance) or give "
+            f"robot_options.home_pose and robot_options.ik_guess"
+        )
+    home, q, ends = best
+    return RobotSetup(
+        axes=axes,
+        home_pose=tuple(home),
+        ik_guess=tuple(q),
+        joint_offsets=((0.0,) * n, *(tuple(e - q) for e in ends[:2]), (0.0,) * n),
+        line_offset=tuple(line),
+        circle_directions=circle,
+        slide_direction=circle[0],
+    )
+
+
+def _displacements(line, circle, rows):
+    """The poses, relative to home, that the default motions pass: the joint
+    waypoints, the line's end and the circle's far side and quarters."""
+    u, v = (np.array(d) for d in circle)
+    r = _CIRCLE_RADIUS
+    return [
+        *(np.array(d)[rows] for d in _WAYPOINT_DISPLACEMENTS),
+        line,
+        -2 * r * u,
+        r * (v - u),
+        -r * (u + v),
+    ]
+
+
+def _guesses(model) -> list[np.ndarray]:
+    """Zero, the middle of the joint limits and seeded random configurations."""
+    low, high = model.GetPositionLowerLimits(), model.GetPositionUpperLimits()
+    low, high = np.maximum(low, -np.pi), np.minimum(high, np.pi)
+    random = np.random.default_rng(0).uniform(low, high, (_RANDOM_GUESSES, low.size))
+    return [np.clip(np.zeros(low.size), low, high), (low + high) / 2, *random]
+
+
+def _nearest_zero(model, q):
+    """`q` with each joint turned by whole turns toward 0 where its limits allow."""
+    turns = 2 * np.pi * np.round(q / (2 * np.pi))
+    low, high = model.GetPositionLowerLimits(), model.GetPositionUpperLimits()
+    return np.where((q - turns >= low) & (q - turns <= high), q - turns, q)
+
+
+def _context(task: TaskSpace, q):
+    context = task.model.CreateDefaultContext()
+    task.model.SetPositions(context, q)
+    return context

@@ -43,14 +43,14 @@ from drake_control.ground_truth import WallForce
 from drake_control.kinematics import TaskSpace
 from drake_control.laws import LawSetup
 from drake_control.models import (
-    SENSOR_JOINT,
     add_payload,
     add_robot,
     add_wall,
     make_controller_model,
+    sensor_joint,
 )
 from drake_control.references import force_ramp, joint_trajectory, task_reference_source
-from drake_control.robot_setups import ROBOT_SETUPS, joint_waypoint_trajectory, task_path
+from drake_control.robot_setups import joint_waypoint_trajectory, robot_setup, task_path
 from drake_control.wrist_sensor import WristForceSensor
 
 
@@ -78,7 +78,7 @@ class Scenario:
 
 def tip_radius(plant: MultibodyPlant, scene_graph: SceneGraph, robot: ModelInstanceIndex) -> float:
     """Returns the radius [m] of the spherical collision geometry of the robot's tool."""
-    tool = plant.GetJointByName(SENSOR_JOINT, robot).child_body()
+    tool = sensor_joint(plant, robot).child_body()
     inspector = scene_graph.model_inspector()
     for geometry in plant.GetCollisionGeometriesForBody(tool):
         shape = inspector.GetShape(geometry)
@@ -110,22 +110,31 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
     """
     validate(config)
     spec = scenario_spec(config.controller)
-    robot_setup = ROBOT_SETUPS[config.robot]
     reference = default_reference(config)
+    robot_model = dict(flange=config.flange, options=config.robot_options)
 
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(plant_config(config.time_step), builder)
-    robot = add_robot(plant, config.robot, tip_resolution_hint=config.tip_resolution_hint or None)
+    robot = add_robot(
+        plant,
+        config.robot,
+        tip_resolution_hint=config.tip_resolution_hint or None,
+        **robot_model,
+    )
     add_payload(plant, robot, config.payload_mass)
     add_wall(plant, config.wall)
     plant.Finalize()
     radius = tip_radius(plant, scene_graph, robot)
 
     model = make_controller_model(
-        config.robot, payload_mass=config.model_payload_mass, mass_scale=config.model_mass_scale
+        config.robot,
+        payload_mass=config.model_payload_mass,
+        mass_scale=config.model_mass_scale,
+        **robot_model,
     )
-    task = TaskSpace(model, axes=robot_setup.axes)
-    home_q = task.solve_ik(robot_setup.home_pose, robot_setup.ik_guess)
+    setup_of_robot = robot_setup(config, model, radius)
+    task = TaskSpace(model, axes=setup_of_robot.axes)
+    home_q = task.solve_ik(setup_of_robot.home_pose, setup_of_robot.ik_guess)
     n = model.num_positions()
 
     loggers: dict[str, VectorLogSink] = {}
@@ -142,7 +151,7 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
         if reference == "hold":
             trajectory = joint_trajectory([home_q], 1.0)  # a constant
         else:
-            trajectory = joint_waypoint_trajectory(config.robot, home_q)
+            trajectory = joint_waypoint_trajectory(setup_of_robot, home_q)
         q0 = trajectory.value(0.0).reshape(-1)
         state_source = builder.AddNamedSystem(
             "joint_reference", TrajectorySource(trajectory, output_derivative_order=1)
@@ -152,7 +161,7 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
         )
         path_source = None
     else:
-        path = task_path(config, robot_setup, reference, radius)
+        path = task_path(config, setup_of_robot, reference, radius)
         q0 = task.solve_ik(path.start, home_q)
         path_source = builder.AddNamedSystem("task_reference", task_reference_source(path))
 
@@ -224,7 +233,7 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
             )
 
     diagram = builder.Build()
-    diagram.set_name(f"{config.controller}_{config.robot}")
+    diagram.set_name(f"{config.controller}_{plant.GetModelInstanceName(robot)}")
     return Scenario(
         config=config,
         diagram=diagram,

@@ -17,7 +17,7 @@ from pydrake.systems.framework import EventStatus
 
 from drake_control.config import ScenarioConfig
 from drake_control.errors import InputError, SimulationDiverged
-from drake_control.models import TOOL_FRAME
+from drake_control.models import tool_tip_frame
 from drake_control.results import Result, make_result
 from drake_control.scenario import Scenario, build_scenario
 
@@ -48,7 +48,7 @@ class HealthCheck:
         ]
         limits = np.abs(plant.GetVelocityUpperLimits())[starts]
         self._speed_limit = np.where(np.isfinite(limits), self.speed_factor * limits, 1e3)
-        self._tip = plant.GetFrameByName(TOOL_FRAME, scenario.robot_instance)
+        self._tip = tool_tip_frame(plant, scenario.robot_instance)
         self._tip_radius = scenario.tip_radius
         self._surface_x = scenario.config.wall.surface_x
         self._n = scenario.q0.size

@@ -15,7 +15,7 @@ from pydrake.systems.primitives import Adder, LinearSystem
 from drake_control.controller_base import as_gain, check_finite, check_positive, eval_state_into
 from drake_control.errors import InputError
 from drake_control.kinematics import TaskSpace
-from drake_control.models import SENSOR_JOINT
+from drake_control.models import SENSOR_JOINT, sensor_joint
 
 _NEVER = 1e300
 """[s] The period of the tare's one-shot event (it fires once, at tare_time)."""
@@ -120,8 +120,12 @@ class WristForceSensor(Diagram):
         self.tare_time = tare_time
 
         builder = DiagramBuilder()
-        args = (SENSOR_JOINT,) if robot_instance is None else (SENSOR_JOINT, robot_instance)
-        weld = builder.AddNamedSystem("weld", WeldReaction(plant, plant.GetJointByName(*args)))
+        joint = (
+            plant.GetJointByName(SENSOR_JOINT)
+            if robot_instance is None
+            else sensor_joint(plant, robot_instance)
+        )
+        weld = builder.AddNamedSystem("weld", WeldReaction(plant, joint))
         output = builder.AddNamedSystem("output", SensorOutput(task, tare_time))
         q_default = (
             plant.GetDefaultPositions()
@@ -190,7 +194,9 @@ class WeldReaction(LeafSystem):
 
     def __init__(self, plant: MultibodyPlant, joint):
         super().__init__()
-        self._index = int(joint.index())
+        # The port is indexed by the joint's ordinal, its rank among the
+        # plant's joints: the index where no joint was removed (a locked one).
+        self._index = [int(j) for j in plant.GetJointIndices()].index(int(joint.index()))
         self._input = self.DeclareAbstractInputPort(
             "reaction_forces", plant.get_reaction_forces_output_port().Allocate()
         )

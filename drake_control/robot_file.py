@@ -1,0 +1,341 @@
+"""A robot from the user's own URDF or SDF file, made ready for the scenarios.
+
+`add_robot_file` parses the file into a plant and gives it what the
+scenarios assume of a robot: a base welded to world (unless the file welds
+it), a chain of revolute and prismatic joints from the base to the flange
+with an actuator each (Drake adds actuators only from transmissions), a
+damping default, and the scenarios' tool (models/tool.sdf) welded to the
+flange by the sensor joint ``ft_sensor``. Joints that do not move the flange
+(fingers) must be locked at a position. The file's collision geometry is
+left out: as on the shipped arms only the tool's tip touches the wall (and
+Drake 1.51 cannot make contact geometry from the .stl meshes most
+descriptions use).
+"""
+
+import dataclasses
+import re
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex, WeldJoint
+
+from drake_control.errors import InputError
+
+SUFFIXES = (".urdf", ".sdf")
+"""The description files a robot may come from."""
+
+_ARM_JOINTS = ("revolute", "prismatic")
+
+
+def is_robot_file(robot: str) -> bool:
+    """Whether `robot` names a description file rather than a shipped robot."""
+    return str(robot).lower().endswith(SUFFIXES)
+
+
+@dataclasses.dataclass
+class RobotOptions:
+    """What a robot from a file needs beyond the file (all optional)."""
+
+    packages: dict[str, str] = dataclasses.field(default_factory=dict)
+    """Folders of the ``package://NAME`` URIs that are not found from the
+    file's own folder upward."""
+
+    locked_joints: dict[str, float] = dataclasses.field(default_factory=dict)
+    """Joints welded at a position [rad or m] (fingers, a rail)."""
+
+    effort_limits: list[float] = dataclasses.field(default_factory=list)
+    """One effort limit per arm joint [N m or N]; empty: the file's limits."""
+
+    joint_damping: float = 0.1
+    """Viscous damping [N m s/rad or N s/m] of an arm joint the file gives none."""
+
+    home_pose: list[float] = dataclasses.field(default_factory=list)
+    """The tool tip's start pose (task axes); empty: derived, facing the wall."""
+
+    ik_guess: list[float] = dataclasses.field(default_factory=list)
+    """A configuration on the intended branch; empty: searched."""
+
+    task_axes: list[str] = dataclasses.field(default_factory=list)
+    """The task axes; empty: all six."""
+
+
+def add_robot_file(
+    plant: MultibodyPlant,
+    path: str,
+    flange: str,
+    options: RobotOptions,
+    tool_sdf: str,
+    sensor_joint: str,
+    X_WB: RigidTransform | None = None,
+    mass_scale: float = 1.0,
+) -> ModelInstanceIndex:
+    """Adds the robot of the URDF or SDF file `path` to `plant`, its root at
+    `X_WB` unless the file welds it, with the tool (the SDF text `tool_sdf`)
+    welded to its frame `flange` by a weld joint named `sensor_joint`;
+    `mass_scale` multiplies the robot's masses and inertias. Raises
+    InputError, one line naming the file, for what the scenarios cannot
+    take."""
+    file = Path(path)
+    if not file.is_file():
+        raise InputError(f"robot file {path!r} does not exist")
+    text, efforts = _prepared_description(file, mass_scale, set(options.locked_joints))
+    parser = Parser(plant)
+    _add_packages(parser, file, text, options.packages)
+    try:
+        instances = parser.AddModelsFromString(text, file.suffix.lower()[1:])
+    except RuntimeError as error:
+        raise InputError(f"{path}: Drake cannot parse it: {_first_line(error)}") from error
+    if len(instances) != 1:
+        raise InputError(f"{path}: holds {len(instances)} models; a robot file holds one")
+    (robot,) = instances
+    _lock_joints(plant, robot, options.locked_joints, path)
+    _weld_base(plant, robot, X_WB or RigidTransform(), path)
+    if not flange:
+        raise InputError(
+            f"{path}: give the flange frame (--flange FRAME, ScenarioConfig.flange); "
+            f"the chain's last links: {', '.join(_leaf_links(plant, robot))}"
+        )
+    if not plant.HasFrameNamed(flange, robot):
+        raise InputError(
+            f"{path}: no frame {flange!r}; the chain's last links: "
+            f"{', '.join(_leaf_links(plant, robot))}"
+        )
+    arm = _arm_joints(plant, robot, plant.GetFrameByName(flange, robot), path)
+    _add_actuators(plant, arm, efforts, options.effort_limits, path)
+    for joint in arm:
+        if joint.default_damping() == 0.0:
+            joint.set_default_damping(float(options.joint_damping))
+    (tool,) = Parser(plant).AddModelsFromString(tool_sdf, "sdf")
+    plant.RenameModelInstance(tool, f"{plant.GetModelInstanceName(robot)}_tool")
+    plant.AddJoint(
+        WeldJoint(
+            sensor_joint,
+            plant.GetFrameByName(flange, robot),
+            plant.GetBodyByName("tool", tool).body_frame(),
+            RigidTransform(),
+        )
+    )
+    return robot
+
+
+def _first_line(error: Exception) -> str:
+    lines = [line for line in str(error).splitlines() if line.strip()]
+    return lines[0] if lines else type(error).__name__
+
+
+def _prepared_description(
+    file: Path, mass_scale: float, locked: set[str]
+) -> tuple[str, dict[str, float]]:
+    """Returns the file's text without collision geometry and without the
+    mimic couplings of `locked` joints, with relative mesh paths made
+    absolute and masses scaled, and the effort limit of each joint the file
+    states."""
+    try:
+        tree = ET.parse(file)
+    except ET.ParseError as error:
+        raise InputError(f"{file}: not valid XML ({error})") from error
+    root = tree.getroot()
+    for parent in root.iter():
+        for child in list(parent):
+            if child.tag == "collision":
+                parent.remove(child)
+        for attribute in ("filename",):
+            if attribute in parent.attrib:
+                parent.attrib[attribute] = _absolute(parent.attrib[attribute], file)
+        if parent.tag == "uri" and parent.text:
+            parent.text = _absolute(parent.text.strip(), file)
+    for inertial in root.iter("inertial"):
+        _scale_inertial(inertial, mass_scale)
+    efforts = {}
+    for joint in root.iter("joint"):
+        if root.tag == "robot" and joint.get("type") in ("floating", "planar"):
+            raise InputError(
+                f"{file}: joint {joint.get('name')!r} is {joint.get('type')} (a floating "
+                f"base); the laws take a fixed base and revolute or prismatic joints"
+            )
+        for mimic in [c for c in joint if c.tag.split("}")[-1] == "mimic"]:
+            if joint.get("name") in locked or mimic.get("joint") in locked:
+                joint.remove(mimic)
+        effort = joint.find("limit")
+        value = effort.get("effort") if effort is not None else None
+        if value is None:  # SDF: <axis><limit><effort>
+            element = joint.find("axis/limit/effort")
+            value = element.text if element is not None else None
+        if value is not None and float(value) > 0:
+            efforts[joint.get("name")] = float(value)
+    return ET.tostring(root, encoding="unicode"), efforts
+
+
+def _absolute(uri: str, file: Path) -> str:
+    if "://" in uri or Path(uri).is_absolute():
+        return uri
+    return str((file.parent / uri).resolve())
+
+
+def _scale_inertial(inertial: ET.Element, mass_scale: float):
+    if mass_scale == 1.0:
+        return
+    mass, inertia = inertial.find("mass"), inertial.find("inertia")
+    if mass is not None and "value" in mass.attrib:  # URDF: attributes
+        mass.attrib["value"] = repr(float(mass.attrib["value"]) * mass_scale)
+        for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
+            if inertia is not None and key in inertia.attrib:
+                inertia.attrib[key] = repr(float(inertia.attrib[key]) * mass_scale)
+        return
+    for element in [mass, *(inertia if inertia is not None else [])]:  # SDF: text
+        if element is not None and element.text:
+            element.text = repr(float(element.text) * mass_scale)
+
+
+def _add_packages(parser: Parser, file: Path, text: str, packages: dict[str, str]):
+    """Makes every ``package://NAME`` of `text` resolvable: from `packages`,
+    else from the first folder, upward from the file's, that is named NAME,
+    holds a folder NAME, or holds a package.xml of that name."""
+    package_map = parser.package_map()
+    for name in sorted(set(re.findall(r"package://([^/\"'<>\s]+)", text))):
+        if package_map.Contains(name):
+            continue
+        if name in packages:
+            folder = Path(packages[name]).expanduser()
+            if not folder.is_dir():
+                raise InputError(f"robot package {name!r}: folder {folder} does not exist")
+            package_map.Add(name, str(folder.resolve()))
+            continue
+        folder = _find_package(file.resolve().parent, name)
+        if folder is None:
+            raise InputError(
+                f"{file}: package {name!r} not found from the file's folder upward; give "
+                f"its folder (--package {name}=FOLDER, robot_options.packages)"
+            )
+        package_map.Add(name, str(folder))
+
+
+def _find_package(start: Path, name: str) -> Path | None:
+    for folder in (start, *start.parents):
+        if folder.name == name:
+            return folder
+        if (folder / name).is_dir():
+            return folder / name
+        manifest = folder / "package.xml"
+        if manifest.is_file():
+            element = ET.parse(manifest).getroot().find("name")
+            if element is not None and (element.text or "").strip() == name:
+                return folder
+    return None
+
+
+def _joints(plant: MultibodyPlant, robot: ModelInstanceIndex):
+    return [plant.get_joint(index) for index in plant.GetJointIndices(robot)]
+
+
+def _lock_joints(plant, robot, locked: dict[str, float], path: str):
+    """Replaces each joint of `locked` by a weld at its position."""
+    for name, value in locked.items():
+        if not plant.HasJointNamed(name, robot):
+            movable = [j.name() for j in _joints(plant, robot) if j.num_positions()]
+            raise InputError(f"{path}: no joint {name!r} to lock; its joints: {', '.join(movable)}")
+        joint = plant.GetJointByName(name, robot)
+        value = float(value)
+        if joint.type_name() == "revolute":
+            X_FM = RigidTransform(AngleAxis(value, joint.revolute_axis()), np.zeros(3))
+        elif joint.type_name() == "prismatic":
+            X_FM = RigidTransform(value * joint.translation_axis())
+        else:
+            raise InputError(
+                f"{path}: joint {name!r} is {joint.type_name()}; only revolute and "
+                f"prismatic joints can be locked"
+            )
+        for actuator in plant.GetJointActuatorIndices():
+            if int(plant.get_joint_actuator(actuator).joint().index()) == int(joint.index()):
+                plant.RemoveJointActuator(plant.get_joint_actuator(actuator))
+        frames = joint.frame_on_parent(), joint.frame_on_child()
+        plant.RemoveJoint(joint)
+        plant.WeldFrames(*frames, X_FM)
+
+
+def _weld_base(plant, robot, X_WB: RigidTransform, path: str):
+    """Welds the model's root body to world unless the file attaches it."""
+    children = {joint.child_body().index() for joint in _joints(plant, robot)}
+    roots = [
+        plant.get_body(index) for index in plant.GetBodyIndices(robot) if index not in children
+    ]
+    if len(roots) > 1:
+        names = ", ".join(body.name() for body in roots)
+        raise InputError(
+            f"{path}: {len(roots)} bodies have no parent joint ({names}); a robot is one tree"
+        )
+    if roots:
+        plant.WeldFrames(plant.world_frame(), roots[0].body_frame(), X_WB)
+
+
+def _leaf_links(plant, robot) -> list[str]:
+    parents = {joint.parent_body().index() for joint in _joints(plant, robot)}
+    return [
+        plant.get_body(index).name()
+        for index in plant.GetBodyIndices(robot)
+        if index not in parents
+    ]
+
+
+def _arm_joints(plant, robot, flange, path: str) -> list:
+    """Returns the joints from the base to `flange`, checking that they and
+    every other movable joint of the model are revolute or prismatic joints
+    on that chain."""
+    joints = _joints(plant, robot)
+    for joint in joints:
+        if joint.num_positions() and joint.type_name() not in _ARM_JOINTS:
+            kind = (
+                "a floating base"
+                if "floating" in joint.type_name()
+                else "neither revolute nor prismatic"
+            )
+            raise InputError(
+                f"{path}: joint {joint.name()!r} is {joint.type_name()} ({kind}); the laws take "
+                f"a fixed base and revolute or prismatic joints"
+            )
+    parent_joint = {joint.child_body().index(): joint for joint in joints}
+    chain, body = [], flange.body()
+    while body.index() in parent_joint:
+        joint = parent_joint[body.index()]
+        chain.append(joint)
+        body = joint.parent_body()
+    if body.index() != plant.world_body().index():
+        raise InputError(f"{path}: the flange {flange.name()!r} is not attached to world")
+    arm = [joint for joint in reversed(chain) if joint.num_positions()]
+    extra = [j.name() for j in joints if j.num_positions() and j not in arm]
+    if extra:
+        lock = ", ".join(f"{name}: 0.0" for name in extra)
+        raise InputError(
+            f"{path}: joints {', '.join(extra)} do not move the flange {flange.name()!r}; "
+            f"lock them at a position (--lock NAME=VALUE, robot_options.locked_joints {{{lock}}})"
+        )
+    if not arm:
+        raise InputError(f"{path}: no joint moves the flange {flange.name()!r}")
+    return arm
+
+
+def _add_actuators(plant, arm, efforts: dict[str, float], given: list[float], path: str):
+    """Gives every arm joint an actuator, with the given or the file's effort limit."""
+    if given and len(given) != len(arm):
+        raise InputError(
+            f"robot_options.effort_limits has {len(given)} values; {path} has "
+            f"{len(arm)} arm joints ({', '.join(j.name() for j in arm)})"
+        )
+    actuated = {
+        int(plant.get_joint_actuator(index).joint().index()): plant.get_joint_actuator(index)
+        for index in plant.GetJointActuatorIndices()  # (per instance only once finalized)
+    }
+    for k, joint in enumerate(arm):
+        limit = float(given[k]) if given else efforts.get(joint.name(), np.inf)
+        if not limit > 0:
+            raise InputError(f"the effort limit of {joint.name()!r} must be > 0, got {limit}")
+        if int(joint.index()) in actuated:
+            if given:
+                actuated[int(joint.index())].set_effort_limit(limit)
+        else:
+            plant.AddJointActuator(joint.name(), joint, limit)
