@@ -38,6 +38,7 @@ from drake_control.references import (
     joint_trajectory,
 )
 from drake_control.results import Result
+from drake_control.robot_file import RobotOptions
 from drake_control.scenario import Scenario, build_scenario
 from drake_control.simulation import simulate
 from drake_control.task_control import (
@@ -58,6 +59,7 @@ __all__ = [
     "ForceAdmittance",
     "Hold",
     "InverseJacobianController",
+    "RobotOptions",
     "JointInverseDynamicsController",
     "JointPdController",
     "JointPdGravityController",

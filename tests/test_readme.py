@@ -27,12 +27,15 @@ def test_every_config_key_and_metric_is_explained():
 
     from drake_control import ScenarioConfig, WallConfig
     from drake_control.results import METRICS
+    from drake_control.robot_file import RobotOptions
 
     for field in dataclasses.fields(ScenarioConfig):
         if field.name != "wall":
             assert f"| `{field.name}` |" in README, field.name
     for field in dataclasses.fields(WallConfig):
         assert f"| `wall.{field.name}` |" in README, field.name
+    for field in dataclasses.fields(RobotOptions):
+        assert f"| `robot_options.{field.name}` |" in README, field.name
     for name in METRICS:
         assert f"| `{name}` |" in README, name
 
