@@ -18,7 +18,7 @@ from drake_control.config import COMPARE_REFERENCES, SECTIONS
 from drake_control.errors import InputError, SimulationDiverged
 from drake_control.models import ROBOTS, check_robot
 from drake_control.results import CHATTER_TOLERANCE, METRICS, STEADY_WINDOW
-from drake_control.robot_file import RobotOptions
+from drake_control.robot_file import RobotOptions, robot_label
 
 
 class UsageError(InputError):
@@ -194,6 +194,11 @@ def _overrides(args, options: RobotOptions | None = None) -> dict:
     return overrides
 
 
+def _title(config) -> str:
+    """ "LAW on ROBOT", as titles and headings name a run."""
+    return f"{config.controller} on {robot_label(config.robot)}"
+
+
 def _pairs(flag: str, values: list[str]) -> list[tuple[str, str]]:
     pairs = []
     for value in values:
@@ -305,7 +310,10 @@ def _sweep(args) -> int:
     config = _config(args)
     varies = [sweeps.parse_vary(spec) for spec in args.vary]
     points = sweeps.design(config, varies, args.seeds)  # refuses bad keys before any run
-    print(f"sweep of {config.controller} on {config.robot}: {len(points)} points", flush=True)
+    print(
+        f"sweep of {_title(config)}: {len(points)} points",
+        flush=True,
+    )
 
     def on_cluster(client):
         print(f"Dask dashboard: {client.dashboard_link}", flush=True)
@@ -331,7 +339,11 @@ def _sweep(args) -> int:
         from drake_control.plotting import plot_sweep
 
         plot_sweep(
-            rows, keys[:2], plot, metric=args.metric, title=f"{config.controller} on {config.robot}"
+            rows,
+            keys[:2],
+            plot,
+            metric=args.metric,
+            title=_title(config),
         )
         print(f"wrote {plot}")
     return 0
@@ -345,12 +357,12 @@ def _analyze(args) -> int:
     if args.at is not None and not (0 <= args.at <= config.duration):
         raise UsageError(f"--at must be a time from 0 to the duration {config.duration:g} s")
     linearization = linearize(config, at=args.at)
-    print(f"{config.controller} on {config.robot}")
+    print(_title(config))
     print(format_report(linearization))
     if plot is not None:
         from drake_control.plotting import plot_poles
 
-        plot_poles(linearization, plot, title=f"{config.controller} on {config.robot}")
+        plot_poles(linearization, plot, title=_title(config))
         print(f"wrote {plot}")
     return 0
 
@@ -384,12 +396,14 @@ def _run(args) -> int:
     result = scenarios.simulate(
         scenario,
         realtime=args.realtime,
-        progress=_progress_for(config, args.quiet, f"{config.controller} ({config.robot})"),
+        progress=_progress_for(
+            config, args.quiet, f"{config.controller} ({robot_label(config.robot)})"
+        ),
     )
     if meshcat is not None:
         meshcat.StopRecording()
         meshcat.PublishRecording()
-    print(f"{config.controller} on {config.robot}, {config.duration:g} s")
+    print(f"{_title(config)}, {config.duration:g} s")
     print(format_metrics(result.metrics))
     _warn(result.metrics)
     if html is not None:
@@ -411,7 +425,7 @@ def _run(args) -> int:
             result,
             plot,
             kind=scenarios.SCENARIOS[config.controller].family,
-            title=f"{config.controller} on {config.robot}",
+            title=_title(config),
         )
         print(f"wrote {plot}")
     if meshcat is not None and not args.no_meshcat and sys.stdin.isatty():

@@ -37,6 +37,11 @@ def is_robot_file(robot: str) -> bool:
     return str(robot).lower().endswith(SUFFIXES)
 
 
+def robot_label(robot: str) -> str:
+    """How titles and progress lines name `robot`: a file by its file name."""
+    return Path(robot).name if is_robot_file(robot) else robot
+
+
 @dataclasses.dataclass
 class RobotOptions:
     """What a robot from a file needs beyond the file (all optional)."""

@@ -19,6 +19,7 @@ from drake_control.config import ScenarioConfig
 from drake_control.errors import InputError, SimulationDiverged
 from drake_control.models import tool_tip_frame
 from drake_control.results import Result, make_result
+from drake_control.robot_file import robot_label
 from drake_control.scenario import Scenario, build_scenario
 
 CHECK_INTERVAL = 0.01
@@ -112,7 +113,7 @@ def simulate(
         else build_scenario(config_or_scenario)
     )
     config = scenario.config
-    label = f"{config.controller} on {config.robot}"
+    label = f"{config.controller} on {robot_label(config.robot)}"
     simulator = Simulator(scenario.diagram)
     context = simulator.get_mutable_context()
     if disable_caching:
