@@ -206,7 +206,7 @@ def bench_joint(settings: Settings) -> dict:
     n = model.num_velocities()
     task = TaskSpace(model, axes=setup.axes)
     home = task.solve_ik(setup.home_pose, setup.ik_guess)
-    trajectory = joint_waypoint_trajectory(ROBOT, home)
+    trajectory = joint_waypoint_trajectory(setup, home)
     kp, kd = joint_gains(model, home, JOINT_NATURAL_FREQUENCY, 1.0)
     kp_unit, kd_unit = unit_gains(n, JOINT_NATURAL_FREQUENCY, 1.0)
     damping = _joint_damping(model)
