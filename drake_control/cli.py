@@ -6,29 +6,23 @@ status 2 and one line naming what was wrong and the valid choices.
 
 from __future__ import annotations
 
-import argparse
-import dataclasses
 import logging
-import math
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 
+from drake_control.cli_arguments import (
+    PLOT_FORMATS,
+    UsageError,
+    config_from,
+    make_parser,
+    overrides,
+    title,
+    writable,
+)
 from drake_control.config import COMPARE_REFERENCES, SECTIONS
 from drake_control.errors import InputError, SimulationDiverged
-from drake_control.models import ROBOTS, check_robot
-from drake_control.results import CHATTER_TOLERANCE, METRICS, STEADY_WINDOW
-from drake_control.robot_file import RobotOptions, robot_label
-
-
-class UsageError(InputError):
-    """A user error on the command line: printed as one line, exit status 2."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        raise UsageError(message)
-
+from drake_control.results import CHATTER_TOLERANCE, STEADY_WINDOW
+from drake_control.robot_file import robot_label
 
 SECTION_TITLES = {
     "joint": "7.1, joint space",
@@ -36,184 +30,6 @@ SECTION_TITLES = {
     "force": "7.3, contact force",
 }
 """The chapter's section of each `compare` section."""
-
-PLOT_FORMATS = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
-"""The file types --plot writes (by the file's suffix)."""
-
-
-def _writable(path: str | None, what: str, suffixes: Sequence[str] = ()) -> Path | None:
-    """Returns `path` if a file can be written there (tried: opened for appending,
-    and removed again if it did not exist), else raises UsageError before any
-    simulation."""
-    if path is None:
-        return None
-    target = Path(path)
-    folder = target.parent if str(target.parent) else Path(".")
-    if suffixes and target.suffix.lower() not in suffixes:
-        raise UsageError(
-            f"{what} {path!r}: unknown file type {target.suffix or '(none)'!r}; "
-            f"valid: {', '.join(suffixes)}"
-        )
-    if target.is_dir():
-        raise UsageError(f"{what} {path!r} is a directory; give a file name")
-    if not folder.is_dir():
-        raise UsageError(f"{what} {path!r}: folder {str(folder)!r} does not exist")
-    existed = target.exists()
-    try:
-        with open(target, "a"):
-            pass
-    except OSError as error:
-        raise UsageError(f"{what} {path!r} cannot be written ({error.strerror})") from error
-    if not existed:
-        target.unlink()
-    return target
-
-
-def _make_parser() -> argparse.ArgumentParser:
-    parser = _Parser(
-        prog="drake-control",
-        description="Robot control laws of the chapter 'Robot control' on a simulated arm.",
-    )
-    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    commands.add_parser("list", help="list the scenarios")
-
-    run = commands.add_parser(
-        "run",
-        help="simulate one scenario",
-        description="Simulates one scenario and prints its metrics.",
-        epilog="metrics printed:\n"
-        + "\n".join(f"  {name:<30} {text}" for name, text in METRICS.items())
-        + "\n\nWith MeshCat (the default) the run is recorded; on a terminal the command "
-        "then waits for Enter so the page stays served (without a terminal it exits).",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    run.add_argument(
-        "name", metavar="NAME", nargs="?", help="a scenario (see 'drake-control list')"
-    )
-    _add_common(run)
-    run.add_argument("--no-meshcat", action="store_true", help="do not start MeshCat")
-    run.add_argument("--html", metavar="FILE", help="write a self-contained MeshCat playback page")
-    run.add_argument("--plot", metavar="FILE", help="write a PNG of the signals")
-    run.add_argument("--csv", metavar="FILE", help="write the signals as CSV (time first)")
-    run.add_argument("--realtime", action="store_true", help="run at wall-clock speed")
-    run.add_argument(
-        "--config",
-        metavar="YAML",
-        help="a ScenarioConfig YAML file (then NAME, optional, is not used)",
-    )
-
-    analyze = commands.add_parser(
-        "analyze", help="linearize a scenario's closed loop: eigenvalues, spectral radius"
-    )
-    analyze.add_argument(
-        "name", metavar="NAME", nargs="?", help="a scenario (see 'drake-control list')"
-    )
-    _add_common(analyze)
-    analyze.add_argument(
-        "--at", metavar="T", type=float, help="operating point [s] (default: the duration)"
-    )
-    analyze.add_argument("--plot", metavar="FILE", help="write a PNG of the poles")
-    analyze.add_argument(
-        "--config", metavar="YAML", help="a ScenarioConfig YAML file, instead of NAME"
-    )
-
-    sweep = commands.add_parser("sweep", help="run a grid of parameter values on Dask")
-    sweep.add_argument(
-        "name", metavar="NAME", nargs="?", help="a scenario (see 'drake-control list')"
-    )
-    _add_common(sweep)
-    sweep.add_argument(
-        "--vary",
-        metavar="KEY=V1,V2|KEY=LO:HI:N",
-        action="append",
-        required=True,
-        help="a ScenarioConfig field (wall.* for the wall's) and its values; repeat for a grid",
-    )
-    sweep.add_argument("--seeds", metavar="N", type=int, default=1, help="seeds per point")
-    sweep.add_argument("--workers", metavar="N", type=int, help="local workers (default: cores)")
-    sweep.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler")
-    sweep.add_argument("--csv", metavar="FILE", help="write one row per point")
-    sweep.add_argument("--plot", metavar="FILE", help="write a PNG (heatmap or lines)")
-    sweep.add_argument("--metric", metavar="NAME", help="the metric to plot")
-    sweep.add_argument(
-        "--config", metavar="YAML", help="a ScenarioConfig YAML file, instead of NAME"
-    )
-
-    compare = commands.add_parser("compare", help="run the laws of one section side by side")
-    compare.add_argument("section", metavar="SECTION", help=f"one of: {', '.join(SECTIONS)}")
-    _add_common(compare)
-    compare.add_argument("--plot", metavar="FILE", help="write a PNG comparing the laws")
-    return parser
-
-
-def _add_common(parser):
-    parser.add_argument(
-        "--robot", metavar="R", help=f"one of: {', '.join(ROBOTS)}, or a .urdf or .sdf file"
-    )
-    parser.add_argument(
-        "--flange", metavar="FRAME", help="the robot file's frame that carries sensor and tool"
-    )
-    parser.add_argument(
-        "--lock",
-        metavar="JOINT=VALUE",
-        action="append",
-        default=[],
-        help="weld a joint of the robot file at a position [rad or m] (fingers); repeatable",
-    )
-    parser.add_argument(
-        "--package",
-        metavar="NAME=FOLDER",
-        action="append",
-        default=[],
-        help="the folder of the robot file's package://NAME URIs; repeatable",
-    )
-    parser.add_argument("--duration", metavar="S", type=float, help="simulated time [s]")
-    parser.add_argument("--quiet", action="store_true", help="no progress lines")
-
-
-def _overrides(args, options: RobotOptions | None = None) -> dict:
-    """The fields that `args` sets; --lock and --package add to `options`."""
-    options = options or RobotOptions()
-    overrides = {}
-    if args.robot is not None:
-        overrides["robot"] = check_robot(args.robot)
-    if args.flange is not None:
-        overrides["flange"] = args.flange
-    if args.lock or args.package:
-        locked = {k: _number(f"--lock {k}", v) for k, v in _pairs("--lock", args.lock)}
-        packages = dict(_pairs("--package", args.package))
-        overrides["robot_options"] = dataclasses.replace(
-            options,
-            locked_joints={**options.locked_joints, **locked},
-            packages={**options.packages, **packages},
-        )
-    if args.duration is not None:
-        if not (math.isfinite(args.duration) and args.duration > 0):
-            raise UsageError(f"--duration must be a finite time > 0 s, got {args.duration}")
-        overrides["duration"] = args.duration
-    return overrides
-
-
-def _title(config) -> str:
-    """ "LAW on ROBOT", as titles and headings name a run."""
-    return f"{config.controller} on {robot_label(config.robot)}"
-
-
-def _pairs(flag: str, values: list[str]) -> list[tuple[str, str]]:
-    pairs = []
-    for value in values:
-        key, equals, rest = value.partition("=")
-        if not key or not equals:
-            raise UsageError(f"{flag} takes NAME=VALUE, got {value!r}")
-        pairs.append((key, rest))
-    return pairs
-
-
-def _number(what: str, text: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise UsageError(f"{what} must be a number, got {text!r}") from None
 
 
 def _status_line(line: str, last: bool):
@@ -277,24 +93,6 @@ def _warn(metrics: dict[str, float]):
         )
 
 
-def _config(args):
-    """The ScenarioConfig that `args` names (NAME or --config), with the overrides."""
-    import drake_control as scenarios
-
-    if args.config:
-        config = scenarios.load_scenario_file(args.config)
-        config = dataclasses.replace(config, **_overrides(args, config.robot_options))
-        from drake_control.config import validate
-
-        return validate(config)
-    if not args.name:
-        raise UsageError(
-            f"give a scenario NAME (one of: {', '.join(scenarios.scenario_names())}) "
-            "or --config FILE"
-        )
-    return scenarios.load_scenario(args.name, **_overrides(args))
-
-
 def _sweep_progress(done: int, total: int, failed: int, seconds_left: float):
     """Prints points done, failures and the time left on stderr."""
     line = f"sweep: {done}/{total} points, {failed} failed, about {seconds_left:.0f} s left"
@@ -304,14 +102,14 @@ def _sweep_progress(done: int, total: int, failed: int, seconds_left: float):
 def _sweep(args) -> int:
     from drake_control import sweep as sweeps
 
-    csv, plot = _writable(args.csv, "--csv"), _writable(args.plot, "--plot", PLOT_FORMATS)
+    csv, plot = writable(args.csv, "--csv"), writable(args.plot, "--plot", PLOT_FORMATS)
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
-    config = _config(args)
+    config = config_from(args)
     varies = [sweeps.parse_vary(spec) for spec in args.vary]
     points = sweeps.design(config, varies, args.seeds)  # refuses bad keys before any run
     print(
-        f"sweep of {_title(config)}: {len(points)} points",
+        f"sweep of {title(config)}: {len(points)} points",
         flush=True,
     )
 
@@ -343,7 +141,7 @@ def _sweep(args) -> int:
             keys[:2],
             plot,
             metric=args.metric,
-            title=_title(config),
+            title=title(config),
         )
         print(f"wrote {plot}")
     return 0
@@ -352,17 +150,17 @@ def _sweep(args) -> int:
 def _analyze(args) -> int:
     from drake_control.analysis import format_report, linearize
 
-    plot = _writable(args.plot, "--plot", PLOT_FORMATS)
-    config = _config(args)
+    plot = writable(args.plot, "--plot", PLOT_FORMATS)
+    config = config_from(args)
     if args.at is not None and not (0 <= args.at <= config.duration):
         raise UsageError(f"--at must be a time from 0 to the duration {config.duration:g} s")
     linearization = linearize(config, at=args.at)
-    print(_title(config))
+    print(title(config))
     print(format_report(linearization))
     if plot is not None:
         from drake_control.plotting import plot_poles
 
-        plot_poles(linearization, plot, title=_title(config))
+        plot_poles(linearization, plot, title=title(config))
         print(f"wrote {plot}")
     return 0
 
@@ -371,11 +169,11 @@ def _run(args) -> int:
     import drake_control as scenarios
 
     html, plot, csv = (
-        _writable(args.html, "--html"),
-        _writable(args.plot, "--plot", PLOT_FORMATS),
-        _writable(args.csv, "--csv"),
+        writable(args.html, "--html"),
+        writable(args.plot, "--plot", PLOT_FORMATS),
+        writable(args.csv, "--csv"),
     )
-    config = _config(args)
+    config = config_from(args)
 
     meshcat = None
     if not args.no_meshcat or html is not None:
@@ -403,7 +201,7 @@ def _run(args) -> int:
     if meshcat is not None:
         meshcat.StopRecording()
         meshcat.PublishRecording()
-    print(f"{_title(config)}, {config.duration:g} s")
+    print(f"{title(config)}, {config.duration:g} s")
     print(format_metrics(result.metrics))
     _warn(result.metrics)
     if html is not None:
@@ -425,7 +223,7 @@ def _run(args) -> int:
             result,
             plot,
             kind=scenarios.SCENARIOS[config.controller].family,
-            title=_title(config),
+            title=title(config),
         )
         print(f"wrote {plot}")
     if meshcat is not None and not args.no_meshcat and sys.stdin.isatty():
@@ -439,31 +237,31 @@ def _compare(args) -> int:
 
     if args.section not in SECTIONS:
         raise UsageError(f"unknown section {args.section!r}; valid sections: {', '.join(SECTIONS)}")
-    plot = _writable(args.plot, "--plot", PLOT_FORMATS)
+    plot = writable(args.plot, "--plot", PLOT_FORMATS)
     results = {}
     reference = COMPARE_REFERENCES[args.section]
-    overrides = _overrides(args)
+    common = overrides(args)
     # The same reference and the same duration for every law of the section.
-    overrides.setdefault(
+    common.setdefault(
         "duration", max(scenarios.load_scenario(n).duration for n in SECTIONS[args.section])
     )
     for name in SECTIONS[args.section]:
-        config = scenarios.load_scenario(name, reference=reference, **overrides)
+        config = scenarios.load_scenario(name, reference=reference, **common)
         results[name] = scenarios.simulate(config, progress=_progress_for(config, args.quiet, name))
     first = next(iter(results.values()))
-    robot, duration = overrides.get("robot", "arm6"), float(first.t[-1])
-    title = (
+    robot, duration = robot_label(common.get("robot", "arm6")), float(first.t[-1])
+    heading = (
         f"Section {args.section} ({SECTION_TITLES[args.section]}) on {robot}, "
         f"reference {reference!r}, {duration:g} s"
     )
-    print(f"{title}:")
+    print(f"{heading}:")
     print(comparison_table(results))
     for result in results.values():
         _warn(result.metrics)
     if plot is not None:
         from drake_control.plotting import plot_comparison
 
-        plot_comparison(results, plot, title=title)
+        plot_comparison(results, plot, title=heading)
         print(f"wrote {plot}")
     return 0
 
@@ -471,7 +269,7 @@ def _compare(args) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``drake-control``; returns the exit status."""
     try:
-        args = _make_parser().parse_args(argv)
+        args = make_parser().parse_args(argv)
         if args.command == "list":
             from drake_control.config import SCENARIOS
 
