@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 from harness import (
+    MAKE_RESULT_SHARE_LIMIT,
     ROBOT,
     Settings,
     add_scene,
@@ -14,6 +13,7 @@ from harness import (
     fast_simulate,
     median,
     run_loop,
+    simulate_timing_make_result,
     spread,
     us_per_eval,
 )
@@ -27,7 +27,6 @@ from pydrake.trajectories import PiecewisePolynomial
 from drake_control import (
     build_scenario,
     load_scenario,
-    simulate,
 )
 
 # --------------------------------------------------------------------------
@@ -90,10 +89,11 @@ def bench_scenario(name: str, settings: Settings, **config_overrides) -> dict:
     duration = config.duration
     steps = round(duration / config.time_step)
 
-    # A full simulate(): the Result to replay, and the user-facing call time.
-    start = time.perf_counter()
-    result = simulate(scenario)
-    simulate_call = time.perf_counter() - start
+    # A full simulate(): the Result to replay, the user-facing call time, and the
+    # cost of its post-processing (make_result).
+    result, simulate_call, make_result_first, make_result_s = simulate_timing_make_result(
+        scenario, settings.scenario_repeats
+    )
 
     # The plant alone: the recorded actuation, open loop. Choose the alignment of
     # the log with the steps that reproduces the closed loop (checked below).
@@ -143,7 +143,9 @@ def bench_scenario(name: str, settings: Settings, **config_overrides) -> dict:
         "replay_log_shift": shift,
         "simulate_call_s": simulate_call,
         "simulate_wall_time_s": result.metrics["wall_time_s"],
-        "make_result_s": simulate_call - result.metrics["wall_time_s"],
+        "make_result_s": make_result_s,
+        "make_result_first_call_s": make_result_first,
+        "make_result_share": make_result_s / closed,
         "contact_fraction": float(np.mean(np.linalg.norm(result.force_contact, axis=1) > 1e-6)),
         "breakdown": breakdown(config, steps, closed),
     }
@@ -174,7 +176,15 @@ def print_scenarios(title: str, results: dict, force: bool):
         print(
             f"  {name}: replay max |dq| = {r['replay_max_position_deviation_rad']:.1e} rad, "
             f"contact in {100 * r['contact_fraction']:.0f}% of samples; simulate() call "
-            f"{r['simulate_call_s']:.2f} s of which make_result {r['make_result_s']:.2f} s"
+            f"{r['simulate_call_s']:.2f} s"
+        )
+        share = r["make_result_share"]
+        print(
+            f"    make_result (post-processing into a Result): {1e3 * r['make_result_s']:.1f} ms "
+            f"(median; first call {1e3 * r['make_result_first_call_s']:.1f} ms) = "
+            f"{100 * share:.1f}% of the loop's {r['closed_loop_median_s']:.3f} s "
+            f"[{'PASS' if share <= MAKE_RESULT_SHARE_LIMIT else 'FAIL'}: target "
+            f"<= {100 * MAKE_RESULT_SHARE_LIMIT:g}%]"
         )
         print(
             f"    profiled (cProfile): library Python {b['python_us_per_step']:.0f} us/step = "

@@ -57,6 +57,9 @@ MEMORY_GROWTH_LIMIT_KIB = 32.0
 """Largest RSS growth per build [KiB] in the second half that counts as none
 (allocator noise; a C++-only scene build settles below 2 KiB per build)."""
 EQUIVALENCE_TOLERANCE = 1e-9
+MAKE_RESULT_SHARE_LIMIT = 0.05
+"""Largest cost of simulate()'s post-processing (make_result) relative to the
+simulation it follows (the closed loop's median wall time)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -167,6 +170,33 @@ def fast_simulate(scenario, progress=None, progress_interval: float = 1.0):
         simulate(scenario, progress=progress, progress_interval=progress_interval)
     wall = captured.get("wall_time", time.perf_counter() - start)
     return wall, time.process_time() - cpu
+
+
+def simulate_timing_make_result(scenario, repeats: int):
+    """Runs the library's simulate() and times its post-processing, make_result.
+
+    Returns the Result, the wall time of the simulate() call, that of its
+    make_result and the median of `repeats` further make_result calls on the
+    same final context (the first call also pays one-time imports)."""
+    calls = []
+
+    def timed(*args):
+        start = time.perf_counter()
+        result = simulation_module.make_result(*args)
+        calls.append((time.perf_counter() - start, args))
+        return result
+
+    start = time.perf_counter()
+    with mock.patch.object(simulation_module, "make_result", timed):
+        result = simulate(scenario)
+    call = time.perf_counter() - start
+    first, args = calls[0]
+    again = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        simulation_module.make_result(*args)
+        again.append(time.perf_counter() - start)
+    return result, call, first, median(again)
 
 
 def output_port_actuation(system):

@@ -69,6 +69,7 @@ from harness import (
     JOINT_RATIO_AIM,
     JOINT_RATIO_LIMIT,
     LINEARITY_LIMIT,
+    MAKE_RESULT_SHARE_LIMIT,
     MEMORY_GROWTH_LIMIT_KIB,
     SECTIONS,
     SMOKE,
@@ -120,6 +121,17 @@ def evaluate_targets(results: dict) -> list[dict]:
             v >= CONTACT_RTF_AIM,
             "x",
         )
+    for family in ("task", "force"):
+        for name, r in results.get(family, {}).items():
+            v = r["make_result_share"]
+            add(
+                f"{name}: make_result / simulate() time",
+                v,
+                f"<= {MAKE_RESULT_SHARE_LIMIT}",
+                None,
+                v <= MAKE_RESULT_SHARE_LIMIT,
+                None,
+            )
     if "growth" in results:
         v = results["growth"]["nonlinearity"]
         add(

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
-from pydrake.math import RollPitchYaw, RotationMatrix
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import FrameIndex, JacobianWrtVariable
 from pydrake.systems.framework import Context
@@ -125,6 +125,86 @@ _ORIGIN = np.zeros(3)
 _KV = JacobianWrtVariable.kV
 
 
+def _compose(R: np.ndarray, p: np.ndarray, X: RigidTransform) -> tuple[np.ndarray, np.ndarray]:
+    """Returns the poses (R, p) times X, for R stored column first (3, 3, T) and
+    p (3, T): one matrix product each (numpy's stacked 3 x 3 products are slow)."""
+    columns = R.reshape(3, -1)
+    R_new = (X.rotation().matrix().T @ columns).reshape(R.shape)
+    return R_new, p + (X.translation() @ columns).reshape(p.shape)
+
+
+class _Chain:
+    """The pose of a frame as a chain of constant transforms and joint motions
+    about or along z: its forward kinematics and spatial Jacobian for many
+    configurations at once, in numpy. Revolute, prismatic and weld joints only
+    (NotImplementedError for others)."""
+
+    def __init__(self, model: MultibodyPlant, frame):
+        child_joint = {}
+        for index in model.GetJointIndices():
+            joint = model.get_joint(index)
+            child_joint[joint.child_body().index()] = joint
+        joints, body = [], frame.body()
+        while body.index() != model.world_body().index():
+            joint = child_joint.get(body.index())
+            if joint is None or joint.type_name() not in ("revolute", "prismatic", "weld"):
+                raise NotImplementedError(f"no batch kinematics through the joint of {body.name()}")
+            joints.append(joint)
+            body = joint.parent_body()
+        self.num_velocities = model.num_velocities()
+        self.steps = []  # (revolute?, position index, velocity index, the transform before it)
+        X = RigidTransform()
+        for joint in reversed(joints):
+            X = X @ joint.frame_on_parent().GetFixedPoseInBodyFrame()
+            if joint.type_name() == "weld":
+                X = X @ joint.X_FM()
+            else:
+                revolute = joint.type_name() == "revolute"
+                axis = joint.revolute_axis() if revolute else joint.translation_axis()
+                S = RigidTransform(RotationMatrix.MakeFromOneVector(axis, 2), _ORIGIN)
+                self.steps.append((revolute, joint.position_start(), joint.velocity_start(), X @ S))
+                X = S.inverse()
+            X = X @ joint.frame_on_child().GetFixedPoseInBodyFrame().inverse()
+        self.tail = X @ frame.GetFixedPoseInBodyFrame()
+
+    def evaluate(self, q: np.ndarray, jacobian: bool):
+        """Returns R_WE column first (3, 3, T), p_WE (3, T) and, if asked, the
+        spatial Jacobian [w; v] of the frame's origin (6, n, T) for the rows of `q`."""
+        q = q.T
+        T = q.shape[1]
+        R, p = np.repeat(np.eye(3)[:, :, None], T, axis=2), np.zeros((3, T))
+        axes = []
+        for revolute, i, j, X in self.steps:
+            R, p = _compose(R, p, X)
+            if revolute:
+                c, s = np.cos(q[i]), np.sin(q[i])
+                R = np.stack((c * R[0] + s * R[1], c * R[1] - s * R[0], R[2]))
+            else:
+                p = p + q[i] * R[2]
+            axes.append((revolute, j, R[2], p))
+        R, p = _compose(R, p, self.tail)
+        if not jacobian:
+            return R, p, None
+        J = np.zeros((6, self.num_velocities, T))
+        for revolute, j, axis, origin in axes:
+            if revolute:
+                J[:3, j] = axis
+                J[3:, j] = np.cross(axis, p - origin, axis=0)
+            else:
+                J[3:, j] = axis
+        return R, p, J
+
+
+def _newton_steps(J: np.ndarray, error: np.ndarray) -> np.ndarray:
+    """Returns the (minimum-norm) steps J^+ e of the stacks J (T, m, n), e (T, m)."""
+    if J.shape[1] == J.shape[2]:
+        try:
+            return np.linalg.solve(J, error[..., None])[..., 0]
+        except np.linalg.LinAlgError:  # one of them exactly singular
+            pass
+    return (np.linalg.pinv(J) @ error[..., None])[..., 0]
+
+
 class TaskKinematics(NamedTuple):
     """The task-space kinematics at one configuration."""
 
@@ -181,6 +261,10 @@ class TaskSpace:
         # Whether x is a selection of [x y z] (or of all six) rather than all of it.
         self._selects = not np.array_equal(self._rows, np.arange(6 if self._uses_angles else 3))
         self._context = model.CreateDefaultContext()
+        try:
+            self._chain = _Chain(model, self._frame)
+        except NotImplementedError:
+            self._chain = None  # other joint types: one Drake evaluation per configuration
 
     # -- Kinematics at a context of `model` ---------------------------------
 
@@ -237,6 +321,57 @@ class TaskSpace:
         if self._uses_angles:
             x6[3:] = angles_from_rotation(X_WE.rotation(), self.singularity_tolerance)
         return x6[self._rows]
+
+    def poses(self, q: np.ndarray) -> np.ndarray:
+        """Returns x = k(q) (T, m) for each row of the (T, n) `q`, as `pose` does."""
+        q = np.asarray(q, dtype=float)
+        x, _, singular = self._batch_kinematics(q, jacobian=False)
+        if singular.any():
+            self.model.SetPositions(self._context, q[np.argmax(singular)])
+            self.pose(self._context)  # raises AngleSingularityError
+        return x
+
+    def _batch_kinematics(self, q: np.ndarray, jacobian: bool):
+        """Returns x (T, m), J (T, m, n) or None, and a mask of the singular rows
+        (their x and J are not meaningful) for the rows of `q` (T, n)."""
+        if self._chain is None:
+            return self._kinematics_one_by_one(q, jacobian)
+        R, p, J6 = self._chain.evaluate(q, jacobian)
+        x6 = np.empty((6, q.shape[0]))
+        x6[:3] = p
+        singular = np.zeros(q.shape[0], dtype=bool)
+        if self._uses_angles:
+            # R[j, i] is the matrix element (i, j); see angles_from_rotation.
+            cos_theta = np.hypot(R[0, 0], R[0, 1])
+            singular = cos_theta < self.singularity_tolerance
+            x6[3] = np.arctan2(R[0, 1], R[0, 0])
+            x6[4] = np.arctan2(-R[0, 2], cos_theta)
+            x6[5] = np.arctan2(R[1, 2], R[2, 2])
+            x6[3:][x6[3:] == -np.pi] = np.pi
+        x = x6[self._rows].T
+        if J6 is None:
+            return x, None, singular
+        J = np.empty((6, J6.shape[1], q.shape[0]))
+        J[:3] = J6[3:]
+        if self._uses_angles:  # the rows of _pose_rate_map
+            cf, sf, ct, tt = np.cos(x6[3]), np.sin(x6[3]), np.cos(x6[4]), np.tan(x6[4])
+            w0, w1, w2 = J6[0], J6[1], J6[2]
+            J[3] = tt * cf * w0 + tt * sf * w1 + w2
+            J[4] = cf * w1 - sf * w0
+            J[5] = (cf * w0 + sf * w1) / ct
+        return x, J[self._rows].transpose(2, 0, 1), singular
+
+    def _kinematics_one_by_one(self, q: np.ndarray, jacobian: bool):
+        """`_batch_kinematics` by one Drake evaluation per row."""
+        x = np.full((q.shape[0], self.num_axes), np.nan)
+        J = np.full((q.shape[0], self.num_axes, self.model.num_velocities()), np.nan)
+        singular = np.zeros(q.shape[0], dtype=bool)
+        for k, qk in enumerate(q):
+            try:
+                x[k], J[k] = self._pose_and_jacobian(qk)
+            except AngleSingularityError:
+                singular[k] = True
+        return x, J if jacobian else None, singular
 
     def jacobian(self, context: Context) -> np.ndarray:
         """Returns the analytic Jacobian J(q) = dx/dq (m x n), eq. 7.24."""
@@ -315,34 +450,92 @@ class TaskSpace:
         return self._newton(x_r, q, x, J, tolerance, max_iterations)[0]
 
     def track_ik(
-        self, x_r: np.ndarray, q_start: Sequence[float], *, tolerance: float = 1e-10
+        self,
+        x_r: np.ndarray,
+        q_start: Sequence[float],
+        *,
+        tolerance: float = 1e-10,
+        stride: int = 100,
     ) -> np.ndarray:
-        """Returns the IK of every pose of the (T, m) `x_r`, each from the previous
-        solution (the first from `q_start`), NaN where a pose has no solution.
+        """Returns the IK of every pose of the (T, m) `x_r`, following the path from
+        `q_start`, NaN where a pose has no solution.
 
-        The same Newton steps as `solve_ik`, reusing the previous solution's
-        kinematics for the first step of the next pose, and the previous
-        solution for a repeated pose: what a logged reference needs.
+        Every `stride`-th pose (and the last) is solved in turn by `solve_ik`'s
+        steps from the previous one's solution, the first from `q_start`. Then
+        all poses at once by full Newton steps from the interpolation of those
+        solutions; a pose where these do not decrease the error to `tolerance`
+        is solved by `solve_ik`'s steps from the solution of the pose before it.
+        A redundant task (m < n) has no unique IK: there every pose is solved in
+        turn (stride 1), so that each solution is the previous one plus
+        minimum-norm steps.
         """
-        out = np.full((len(x_r), self.model.num_positions()), np.nan)
-        q = np.clip(
-            np.asarray(q_start, dtype=float),
-            self.model.GetPositionLowerLimits(),
-            self.model.GetPositionUpperLimits(),
-        )
+        x_r = np.asarray(x_r, dtype=float)
+        if x_r.ndim != 2 or x_r.shape[1] != self.num_axes:
+            raise InputError(f"x_r must be (T, {self.num_axes}) poses {self.axes}, got {x_r.shape}")
+        changed = np.ones(len(x_r), dtype=bool)
+        changed[1:] = np.any(x_r[1:] != x_r[:-1], axis=1)
+        if not changed.all():  # a repeated pose has the previous pose's solution
+            q = self.track_ik(x_r[changed], q_start, tolerance=tolerance, stride=stride)
+            return q[np.cumsum(changed) - 1]
+        if self.num_axes < self.model.num_positions():
+            stride = 1
+        T, lower, upper = len(x_r), *self._limits()
+        valid = np.all(np.isfinite(x_r), axis=1)
+        if self._theta is not None:
+            valid &= np.abs(np.cos(x_r[:, self._theta])) >= self.singularity_tolerance
+        out = np.full((T, self.model.num_positions()), np.nan)
+        q = np.clip(np.asarray(q_start, dtype=float), lower, upper)
         x, J = self._pose_and_jacobian(q)
-        previous = None
-        for k, target in enumerate(x_r):
-            if previous is not None and np.array_equal(target, previous):
-                out[k] = out[k - 1]
-                continue
-            previous = target
+        coarse = [*range(0, T - 1, stride), T - 1] if T else []
+        for k in coarse:
+            if valid[k]:
+                try:
+                    q, x, J = self._newton(x_r[k], q, x, J, tolerance, 200)
+                    out[k] = q
+                except InputError:
+                    pass
+        solved = np.isfinite(out[:, 0])
+        todo = valid & ~solved
+        if not todo.any():
+            return out
+        samples, known = np.flatnonzero(todo), np.flatnonzero(solved)
+        guess = np.empty((samples.size, out.shape[1]))
+        for i in range(out.shape[1]):
+            guess[:, i] = np.interp(samples, known, out[known, i]) if known.size else q[i]
+        out[samples] = self._newton_all(x_r[samples], guess, tolerance)
+        for k in samples[np.isnan(out[samples, 0])]:
+            before = np.flatnonzero(np.isfinite(out[:k, 0]))
+            q = out[before[-1]] if before.size else np.clip(q_start, lower, upper)
             try:
-                q, x, J = self._newton(self._ik_target(target), q, x, J, tolerance, 200)
+                out[k] = self._newton(x_r[k], q, *self._pose_and_jacobian(q), tolerance, 200)[0]
             except InputError:
-                continue
-            out[k] = q
+                pass
         return out
+
+    def _newton_all(
+        self, x_r: np.ndarray, q: np.ndarray, tolerance: float, iterations: int = 20
+    ) -> np.ndarray:
+        """Full Newton steps (clamped to the joint limits) for all rows at once while
+        each row's error decreases, at most `iterations`; returns the rows that
+        reached `tolerance`, NaN for the others."""
+        lower, upper = self._limits()
+        out = np.full_like(q, np.nan)
+        rows, previous = np.arange(len(q)), np.full(len(q), np.inf)
+        for _ in range(iterations):
+            x, J, singular = self._batch_kinematics(q, jacobian=True)
+            error = self.pose_error(x_r[rows], x)
+            norm = np.sqrt(np.einsum("ij,ij->i", error, error))
+            done = norm < tolerance
+            out[rows[done]] = q[done]
+            going = ~done & ~singular & (norm < previous)
+            rows, q, J, error, previous = (a[going] for a in (rows, q, J, error, norm))
+            if not rows.size:
+                break
+            q = np.clip(q + _newton_steps(J, error), lower, upper)
+        return out
+
+    def _limits(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.model.GetPositionLowerLimits(), self.model.GetPositionUpperLimits()
 
     def _ik_target(self, x_r) -> np.ndarray:
         x_r = np.asarray(x_r, dtype=float)

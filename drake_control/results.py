@@ -119,15 +119,6 @@ def _log(scenario, name: str, context: Context) -> np.ndarray | None:
     return logger.FindLog(context).data().T
 
 
-def _poses(task, q: np.ndarray) -> np.ndarray:
-    model, context = task.model, task.model.CreateDefaultContext()
-    out = np.empty((q.shape[0], task.num_axes))
-    for k, qk in enumerate(q):
-        model.SetPositions(context, qk)
-        out[k] = task.pose(context)
-    return out
-
-
 def make_result(scenario, context: Context, wall_time: float) -> Result:
     """Collects the loggers of `scenario` at the end of a run into a Result."""
     task, plant, config = scenario.task, scenario.plant, scenario.config
@@ -138,12 +129,12 @@ def make_result(scenario, context: Context, wall_time: float) -> Result:
     state = state_log.data().T
     q, v = state[:, :n], state[:, n:]
     T = t.size
-    x = _poses(task, q)
+    x = task.poses(q)
 
     desired_state = _log(scenario, "desired_state", context)
     if desired_state is not None:
         q_desired = desired_state[:, :n]
-        x_desired = _poses(task, q_desired)
+        x_desired = task.poses(q_desired)
     else:
         x_desired = _log(scenario, "desired_pose", context)
         q_desired = task.track_ik(x_desired, scenario.q0)

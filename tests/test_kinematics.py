@@ -641,3 +641,103 @@ def test_full_pose_raises_at_theta_singularity(shoulder_lift):
     np.testing.assert_allclose(
         p, plant.GetFrameByName("tool_tip").CalcPoseInWorld(context).translation()
     )
+
+
+# -- TaskSpace: poses and inverse kinematics of many samples -------------------
+
+
+@pytest.mark.parametrize("robot, axes", CASES, ids=CASE_IDS)
+@pytest.mark.parametrize("one_by_one", [False, True], ids=["batch", "one-by-one"])
+def test_poses_and_batch_jacobians_equal_drake_row_by_row(robot, axes, one_by_one):
+    ts = TaskSpace(model(robot), "tool_tip", axes)
+    if one_by_one:
+        ts._chain = None  # the path of models with other joint types
+    q = np.array([q for _, q in random_configurations(robot, seed=50, count=20)])
+    x, J, singular = ts._batch_kinematics(q, jacobian=True)
+    assert not singular.any()
+    np.testing.assert_allclose(ts.poses(q), x, atol=0)
+    for k, qk in enumerate(q):
+        np.testing.assert_allclose(x[k], pose_at(robot, axes, qk), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(J[k], jacobian_at(robot, axes, qk), rtol=0, atol=1e-13)
+
+
+def test_poses_raise_at_the_angle_singularity():
+    ts = task("arm6", AXES)
+    q = np.array([q for _, q in random_configurations("arm6", seed=51, count=3)])
+    # Find a configuration with theta = pi/2: tilt joint 4 until cos(theta) ~ 0.
+    plant, context = model("arm6"), model("arm6").CreateDefaultContext()
+    for angle in np.linspace(-np.pi, np.pi, 20001):
+        q_s = np.array([0.0, -1.0, 1.0, angle, 0.0, 0.0])
+        plant.SetPositions(context, q_s)
+        R = rotation_in_world("arm6", context).matrix()
+        if np.hypot(R[0, 0], R[1, 0]) < 1e-4:
+            break
+    else:
+        pytest.skip("no singular configuration on this line")
+    with pytest.raises(AngleSingularityError):
+        ts.poses(np.vstack([q, q_s]))
+
+
+def sequential_ik(ts, x_r, q_start):
+    """The reference: `solve_ik` of each pose from the previous solution (NaN if none)."""
+    out, q = np.full((len(x_r), q_start.size), np.nan), q_start
+    for k, target in enumerate(x_r):
+        try:
+            q = out[k] = ts.solve_ik(target, q, tolerance=1e-10)
+        except ValueError:
+            pass
+    return out
+
+
+def smooth_joint_path(robot, samples=1500):
+    """A smooth joint path (samples, n) around a random well-conditioned configuration."""
+    _, q0 = next(random_configurations(robot, seed=52, count=1, min_sigma=0.1))
+    t = np.linspace(0.0, 1.5, samples)[:, None]
+    return q0 + 0.3 * np.sin(2.0 * t + np.arange(q0.size)) * np.sin(np.pi * t / 1.5)
+
+
+@pytest.mark.parametrize("robot, axes", MAIN_CASES, ids=MAIN_IDS)
+def test_track_ik_equals_the_sequential_solver(robot, axes):
+    ts = task(robot, axes)
+    q_path = smooth_joint_path(robot)
+    x_r = ts.poses(q_path)
+    x_r[300:340] = x_r[300]  # a held pose
+    unreachable = np.zeros(len(x_r), dtype=bool)
+    unreachable[[0, 701, 702, 703, 900, len(x_r) - 1]] = True  # incl. a coarse sample and the last
+    unreachable[1000:1110] = True  # a stretch longer than the coarse stride
+    x_r[unreachable, axes.index("x")] += 5.0
+    q_start = q_path[0] + 0.01
+    q_desired = ts.track_ik(x_r, q_start)
+    reference = sequential_ik(ts, x_r, q_start)
+    # NaN exactly where a pose has no solution, the same as the sequential solver.
+    np.testing.assert_array_equal(np.isnan(q_desired).any(axis=1), unreachable)
+    np.testing.assert_array_equal(np.isnan(reference).any(axis=1), unreachable)
+    # Elsewhere the same branch (the path's) to the IK tolerance, and Drake's
+    # forward kinematics of q_desired reproduces the pose.
+    reached = ~unreachable
+    expected = q_path.copy()
+    expected[300:340] = q_path[300]
+    np.testing.assert_allclose(q_desired[reached], reference[reached], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(q_desired[reached], expected[reached], rtol=0, atol=1e-9)
+    for k in np.flatnonzero(reached):
+        error = ts.pose_error(x_r[k], pose_at(robot, axes, q_desired[k]))
+        assert np.linalg.norm(error) < 1e-9, k
+
+
+def test_track_ik_of_no_samples_and_of_malformed_poses():
+    ts = task("planar2", ("x", "z"))
+    assert ts.track_ik(np.empty((0, 2)), np.zeros(2)).shape == (0, 2)
+    q = ts.track_ik(np.array([[np.nan, 0.5], [0.4, 0.5]]), np.array([0.3, 0.3]))
+    assert np.isnan(q[0]).all() and np.isfinite(q[1]).all()
+    with pytest.raises(ValueError, match=r"\(T, 2\)"):
+        ts.track_ik(np.zeros((3, 3)), np.zeros(2))
+
+
+def test_track_ik_of_a_redundant_task_follows_minimum_norm_steps():
+    # Not unique: each pose from the previous solution, as the sequential solver.
+    ts = task("arm6", ("x", "y", "z"))
+    q_path = smooth_joint_path("arm6", samples=300)
+    x_r = ts.poses(q_path)
+    q_start = q_path[0] + 0.01
+    q_desired = ts.track_ik(x_r, q_start)
+    np.testing.assert_allclose(q_desired, sequential_ik(ts, x_r, q_start), rtol=0, atol=1e-9)
