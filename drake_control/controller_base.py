@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import weakref
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
@@ -10,6 +11,23 @@ from pydrake.multibody.tree import MultibodyForces
 from pydrake.systems.framework import BasicVector, Context, InputPort, LeafSystem, PortDataType
 
 from drake_control.errors import InputError
+
+
+def weak_callback(method):
+    """Returns a system's bound `method(context, value)` as a callback that holds
+    the system weakly: for ``Declare*OutputPort`` (value: the output) and
+    ``Declare*UpdateEvent`` (value: the state).
+
+    A bound method would keep the system alive from its own C++ side, a
+    cycle that the garbage collector cannot see in pydrake 1.51: the system
+    and its diagram would never be freed.
+    """
+    function, system = method.__func__, weakref.ref(method.__self__)
+
+    def callback(context, value):
+        return function(system(), context, value)
+
+    return callback
 
 
 def as_gain(name: str, value, size: int) -> np.ndarray:
@@ -152,7 +170,7 @@ class ModelBasedController(LeafSystem):
         self._actuation = self.DeclareVectorOutputPort(
             "actuation",
             model.num_actuators(),
-            self._CalcActuation,
+            weak_callback(self._CalcActuation),
             prerequisites_of_calc={self.all_input_ports_ticket()},
         )
 
@@ -227,9 +245,12 @@ class SampleAndHold(LeafSystem):
         self.period = float(check_positive("period", period, 1)[0])
         self._input = self.DeclareVectorInputPort("u", size)
         self._held = self.DeclareDiscreteState(size)
-        self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._Sample)
+        self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, weak_callback(self._Sample))
         self._output = self.DeclareVectorOutputPort(
-            "y", size, self._CalcOutput, prerequisites_of_calc={self.all_sources_ticket()}
+            "y",
+            size,
+            weak_callback(self._CalcOutput),
+            prerequisites_of_calc={self.all_sources_ticket()},
         )
 
     def get_input_port(self) -> InputPort:

@@ -12,6 +12,7 @@ from pydrake.multibody.plant import ContactResults, MultibodyPlant
 from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import AffineSystem
 
+from drake_control.controller_base import weak_callback
 from drake_control.wrist_sensor import WeldReaction
 
 
@@ -38,8 +39,11 @@ class ContactForceMonitor(LeafSystem):
         wall = plant.GetModelInstanceByName("wall")
         wall_bodies = plant.GetBodyIndices(wall)
         self._wall_body_indices = {int(b) for b in wall_bodies}
+        # The ids' values: the GeometryId objects of the list would keep the plant alive.
         self._wall_geometries = {
-            g for b in wall_bodies for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))
+            g.get_value()
+            for b in wall_bodies
+            for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))
         }
         self._input = self.DeclareAbstractInputPort(
             "contact_results", plant.get_contact_results_output_port().Allocate()
@@ -47,7 +51,7 @@ class ContactForceMonitor(LeafSystem):
         self._output = self.DeclareVectorOutputPort(
             "force_on_wall",
             3,
-            self._CalcForce,
+            weak_callback(self._CalcForce),
             prerequisites_of_calc={self.all_input_ports_ticket()},
         )
 
@@ -64,9 +68,9 @@ class ContactForceMonitor(LeafSystem):
             info = results.hydroelastic_contact_info(i)
             surface = info.contact_surface()
             force_on_A = info.F_Ac_W().translational()  # A: the body of geometry M
-            if surface.id_M() in self._wall_geometries:
+            if surface.id_M().get_value() in self._wall_geometries:
                 total += force_on_A
-            elif surface.id_N() in self._wall_geometries:
+            elif surface.id_N().get_value() in self._wall_geometries:
                 total -= force_on_A
         for i in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(i)

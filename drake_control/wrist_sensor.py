@@ -12,7 +12,13 @@ from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Adder, LinearSystem
 
-from drake_control.controller_base import as_gain, check_finite, check_positive, eval_state_into
+from drake_control.controller_base import (
+    as_gain,
+    check_finite,
+    check_positive,
+    eval_state_into,
+    weak_callback,
+)
 from drake_control.errors import InputError
 from drake_control.kinematics import TaskSpace
 from drake_control.models import SENSOR_JOINT
@@ -197,7 +203,7 @@ class WeldReaction(LeafSystem):
         self._output = self.DeclareVectorOutputPort(
             "reading",
             6,
-            self._CalcReading,
+            weak_callback(self._CalcReading),
             prerequisites_of_calc={self.input_port_ticket(self._input.get_index())},
         )
 
@@ -226,7 +232,10 @@ class SeededNoise(LeafSystem):
         super().__init__()
         self._size, self._period, self._stddev, self._seed = size, period, stddev, seed
         self._output = self.DeclareVectorOutputPort(
-            "noise", size, self._CalcNoise, prerequisites_of_calc={self.time_ticket()}
+            "noise",
+            size,
+            weak_callback(self._CalcNoise),
+            prerequisites_of_calc={self.time_ticket()},
         )
 
     def get_output_port(self):
@@ -290,13 +299,16 @@ class SensorOutput(LeafSystem):
         )
         self._tare = self.DeclareDiscreteState(6)  # the zero, at the tip in Jc
         if tare_time is not None:
-            self.DeclarePeriodicDiscreteUpdateEvent(_NEVER, tare_time, self._Tare)
+            self.DeclarePeriodicDiscreteUpdateEvent(_NEVER, tare_time, weak_callback(self._Tare))
         tickets = {self.all_input_ports_ticket(), self.xd_ticket()}
         self._measured_force = self.DeclareVectorOutputPort(
-            "measured_force", task.num_axes, self._CalcMeasuredForce, prerequisites_of_calc=tickets
+            "measured_force",
+            task.num_axes,
+            weak_callback(self._CalcMeasuredForce),
+            prerequisites_of_calc=tickets,
         )
         self._wrench = self.DeclareVectorOutputPort(
-            "wrench", 6, self._CalcWrench, prerequisites_of_calc=tickets
+            "wrench", 6, weak_callback(self._CalcWrench), prerequisites_of_calc=tickets
         )
 
     def get_input_port_reading(self):
