@@ -178,11 +178,11 @@ def simulate_timing_make_result(scenario, repeats: int):
     Returns the Result, the wall time of the simulate() call, that of its
     make_result and the median of `repeats` further make_result calls on the
     same final context (the first call also pays one-time imports)."""
-    calls = []
+    calls, make_result = [], simulation_module.make_result
 
     def timed(*args):
         start = time.perf_counter()
-        result = simulation_module.make_result(*args)
+        result = make_result(*args)
         calls.append((time.perf_counter() - start, args))
         return result
 
@@ -194,7 +194,7 @@ def simulate_timing_make_result(scenario, repeats: int):
     again = []
     for _ in range(repeats):
         start = time.perf_counter()
-        simulation_module.make_result(*args)
+        make_result(*args)
         again.append(time.perf_counter() - start)
     return result, call, first, median(again)
 
