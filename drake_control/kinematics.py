@@ -13,11 +13,13 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import FrameIndex, JacobianWrtVariable
 from pydrake.systems.framework import Context
 
+from drake_control import inverse_kinematics
+from drake_control.batch_kinematics import JointChain
 from drake_control.errors import InputError
 
 AXES = ("x", "y", "z", "phi", "theta", "psi")
@@ -125,86 +127,6 @@ _ORIGIN = np.zeros(3)
 _KV = JacobianWrtVariable.kV
 
 
-def _compose(R: np.ndarray, p: np.ndarray, X: RigidTransform) -> tuple[np.ndarray, np.ndarray]:
-    """Returns the poses (R, p) times X, for R stored column first (3, 3, T) and
-    p (3, T): one matrix product each (numpy's stacked 3 x 3 products are slow)."""
-    columns = R.reshape(3, -1)
-    R_new = (X.rotation().matrix().T @ columns).reshape(R.shape)
-    return R_new, p + (X.translation() @ columns).reshape(p.shape)
-
-
-class _Chain:
-    """The pose of a frame as a chain of constant transforms and joint motions
-    about or along z: its forward kinematics and spatial Jacobian for many
-    configurations at once, in numpy. Revolute, prismatic and weld joints only
-    (NotImplementedError for others)."""
-
-    def __init__(self, model: MultibodyPlant, frame):
-        child_joint = {}
-        for index in model.GetJointIndices():
-            joint = model.get_joint(index)
-            child_joint[joint.child_body().index()] = joint
-        joints, body = [], frame.body()
-        while body.index() != model.world_body().index():
-            joint = child_joint.get(body.index())
-            if joint is None or joint.type_name() not in ("revolute", "prismatic", "weld"):
-                raise NotImplementedError(f"no batch kinematics through the joint of {body.name()}")
-            joints.append(joint)
-            body = joint.parent_body()
-        self.num_velocities = model.num_velocities()
-        self.steps = []  # (revolute?, position index, velocity index, the transform before it)
-        X = RigidTransform()
-        for joint in reversed(joints):
-            X = X @ joint.frame_on_parent().GetFixedPoseInBodyFrame()
-            if joint.type_name() == "weld":
-                X = X @ joint.X_FM()
-            else:
-                revolute = joint.type_name() == "revolute"
-                axis = joint.revolute_axis() if revolute else joint.translation_axis()
-                S = RigidTransform(RotationMatrix.MakeFromOneVector(axis, 2), _ORIGIN)
-                self.steps.append((revolute, joint.position_start(), joint.velocity_start(), X @ S))
-                X = S.inverse()
-            X = X @ joint.frame_on_child().GetFixedPoseInBodyFrame().inverse()
-        self.tail = X @ frame.GetFixedPoseInBodyFrame()
-
-    def evaluate(self, q: np.ndarray, jacobian: bool):
-        """Returns R_WE column first (3, 3, T), p_WE (3, T) and, if asked, the
-        spatial Jacobian [w; v] of the frame's origin (6, n, T) for the rows of `q`."""
-        q = q.T
-        T = q.shape[1]
-        R, p = np.repeat(np.eye(3)[:, :, None], T, axis=2), np.zeros((3, T))
-        axes = []
-        for revolute, i, j, X in self.steps:
-            R, p = _compose(R, p, X)
-            if revolute:
-                c, s = np.cos(q[i]), np.sin(q[i])
-                R = np.stack((c * R[0] + s * R[1], c * R[1] - s * R[0], R[2]))
-            else:
-                p = p + q[i] * R[2]
-            axes.append((revolute, j, R[2], p))
-        R, p = _compose(R, p, self.tail)
-        if not jacobian:
-            return R, p, None
-        J = np.zeros((6, self.num_velocities, T))
-        for revolute, j, axis, origin in axes:
-            if revolute:
-                J[:3, j] = axis
-                J[3:, j] = np.cross(axis, p - origin, axis=0)
-            else:
-                J[3:, j] = axis
-        return R, p, J
-
-
-def _newton_steps(J: np.ndarray, error: np.ndarray) -> np.ndarray:
-    """Returns the (minimum-norm) steps J^+ e of the stacks J (T, m, n), e (T, m)."""
-    if J.shape[1] == J.shape[2]:
-        try:
-            return np.linalg.solve(J, error[..., None])[..., 0]
-        except np.linalg.LinAlgError:  # one of them exactly singular
-            pass
-    return (np.linalg.pinv(J) @ error[..., None])[..., 0]
-
-
 class TaskKinematics(NamedTuple):
     """The task-space kinematics at one configuration."""
 
@@ -262,7 +184,7 @@ class TaskSpace:
         self._selects = not np.array_equal(self._rows, np.arange(6 if self._uses_angles else 3))
         self._context = model.CreateDefaultContext()
         try:
-            self._chain = _Chain(model, self._frame)
+            self._chain = JointChain(model, self._frame)
         except NotImplementedError:
             self._chain = None  # other joint types: one Drake evaluation per configuration
 
@@ -325,13 +247,13 @@ class TaskSpace:
     def poses(self, q: np.ndarray) -> np.ndarray:
         """Returns x = k(q) (T, m) for each row of the (T, n) `q`, as `pose` does."""
         q = np.asarray(q, dtype=float)
-        x, _, singular = self._batch_kinematics(q, jacobian=False)
+        x, _, singular = self.batch_kinematics(q, jacobian=False)
         if singular.any():
             self.model.SetPositions(self._context, q[np.argmax(singular)])
             self.pose(self._context)  # raises AngleSingularityError
         return x
 
-    def _batch_kinematics(self, q: np.ndarray, jacobian: bool):
+    def batch_kinematics(self, q: np.ndarray, jacobian: bool):
         """Returns x (T, m), J (T, m, n) or None, and a mask of the singular rows
         (their x and J are not meaningful) for the rows of `q` (T, n)."""
         if self._chain is None:
@@ -368,7 +290,7 @@ class TaskSpace:
         singular = np.zeros(q.shape[0], dtype=bool)
         for k, qk in enumerate(q):
             try:
-                x[k], J[k] = self._pose_and_jacobian(qk)
+                x[k], J[k] = self.pose_and_jacobian(qk)
             except AngleSingularityError:
                 singular[k] = True
         return x, J if jacobian else None, singular
@@ -423,6 +345,12 @@ class TaskSpace:
             e[..., rows] = wrap_angle(e[..., rows])
         return e
 
+    def pose_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Returns k(q) and J(q) at the configuration `q`."""
+        self.model.SetPositions(self._context, q)
+        x, J, _ = self.kinematics(self._context, with_bias=False)
+        return x, J
+
     def solve_ik(
         self,
         x_r: Sequence[float],
@@ -431,151 +359,14 @@ class TaskSpace:
         tolerance: float = 1e-12,
         max_iterations: int = 200,
     ) -> np.ndarray:
-        """Returns q with k(q) = x_r, by damped Newton steps from `q_guess`.
-
-        Steps are q += J^+ x~ (the minimum-norm step where m < n), halved
-        until the error decreases, and clamped to the joint limits.
-
-        Raises:
-            ValueError: if the iteration does not reach |x~| < `tolerance`
-                (x_r out of reach, or the guess on the wrong side of a limit).
-        """
-        x_r = self._ik_target(x_r)
-        q = np.clip(
-            np.asarray(q_guess, dtype=float),
-            self.model.GetPositionLowerLimits(),
-            self.model.GetPositionUpperLimits(),
+        """Returns q with k(q) = x_r (`drake_control.inverse_kinematics.solve_ik`)."""
+        return inverse_kinematics.solve_ik(
+            self, x_r, q_guess, tolerance=tolerance, max_iterations=max_iterations
         )
-        x, J = self._pose_and_jacobian(q)
-        return self._newton(x_r, q, x, J, tolerance, max_iterations)[0]
 
     def track_ik(
-        self,
-        x_r: np.ndarray,
-        q_start: Sequence[float],
-        *,
-        tolerance: float = 1e-10,
-        stride: int = 100,
+        self, x_r: np.ndarray, q_start: Sequence[float], *, tolerance: float = 1e-10, stride=100
     ) -> np.ndarray:
-        """Returns the IK of every pose of the (T, m) `x_r`, following the path from
-        `q_start`, NaN where a pose has no solution.
-
-        Every `stride`-th pose (and the last) is solved in turn by `solve_ik`'s
-        steps from the previous one's solution, the first from `q_start`. Then
-        all poses at once by full Newton steps from the interpolation of those
-        solutions; a pose where these do not decrease the error to `tolerance`
-        is solved by `solve_ik`'s steps from the solution of the pose before it.
-        A redundant task (m < n) has no unique IK: there every pose is solved in
-        turn (stride 1), so that each solution is the previous one plus
-        minimum-norm steps.
-        """
-        x_r = np.asarray(x_r, dtype=float)
-        if x_r.ndim != 2 or x_r.shape[1] != self.num_axes:
-            raise InputError(f"x_r must be (T, {self.num_axes}) poses {self.axes}, got {x_r.shape}")
-        changed = np.ones(len(x_r), dtype=bool)
-        changed[1:] = np.any(x_r[1:] != x_r[:-1], axis=1)
-        if not changed.all():  # a repeated pose has the previous pose's solution
-            q = self.track_ik(x_r[changed], q_start, tolerance=tolerance, stride=stride)
-            return q[np.cumsum(changed) - 1]
-        if self.num_axes < self.model.num_positions():
-            stride = 1
-        T, lower, upper = len(x_r), *self._limits()
-        valid = np.all(np.isfinite(x_r), axis=1)
-        if self._theta is not None:
-            valid &= np.abs(np.cos(x_r[:, self._theta])) >= self.singularity_tolerance
-        out = np.full((T, self.model.num_positions()), np.nan)
-        q = np.clip(np.asarray(q_start, dtype=float), lower, upper)
-        x, J = self._pose_and_jacobian(q)
-        coarse = [*range(0, T - 1, stride), T - 1] if T else []
-        for k in coarse:
-            if valid[k]:
-                try:
-                    q, x, J = self._newton(x_r[k], q, x, J, tolerance, 200)
-                    out[k] = q
-                except InputError:
-                    pass
-        solved = np.isfinite(out[:, 0])
-        todo = valid & ~solved
-        if not todo.any():
-            return out
-        samples, known = np.flatnonzero(todo), np.flatnonzero(solved)
-        guess = np.empty((samples.size, out.shape[1]))
-        for i in range(out.shape[1]):
-            guess[:, i] = np.interp(samples, known, out[known, i]) if known.size else q[i]
-        out[samples] = self._newton_all(x_r[samples], guess, tolerance)
-        for k in samples[np.isnan(out[samples, 0])]:
-            before = np.flatnonzero(np.isfinite(out[:k, 0]))
-            q = out[before[-1]] if before.size else np.clip(q_start, lower, upper)
-            try:
-                out[k] = self._newton(x_r[k], q, *self._pose_and_jacobian(q), tolerance, 200)[0]
-            except InputError:
-                pass
-        return out
-
-    def _newton_all(
-        self, x_r: np.ndarray, q: np.ndarray, tolerance: float, iterations: int = 20
-    ) -> np.ndarray:
-        """Full Newton steps (clamped to the joint limits) for all rows at once while
-        each row's error decreases, at most `iterations`; returns the rows that
-        reached `tolerance`, NaN for the others."""
-        lower, upper = self._limits()
-        out = np.full_like(q, np.nan)
-        rows, previous = np.arange(len(q)), np.full(len(q), np.inf)
-        for _ in range(iterations):
-            x, J, singular = self._batch_kinematics(q, jacobian=True)
-            error = self.pose_error(x_r[rows], x)
-            norm = np.sqrt(np.einsum("ij,ij->i", error, error))
-            done = norm < tolerance
-            out[rows[done]] = q[done]
-            going = ~done & ~singular & (norm < previous)
-            rows, q, J, error, previous = (a[going] for a in (rows, q, J, error, norm))
-            if not rows.size:
-                break
-            q = np.clip(q + _newton_steps(J, error), lower, upper)
-        return out
-
-    def _limits(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.model.GetPositionLowerLimits(), self.model.GetPositionUpperLimits()
-
-    def _ik_target(self, x_r) -> np.ndarray:
-        x_r = np.asarray(x_r, dtype=float)
-        if x_r.shape != (self.num_axes,) or not np.all(np.isfinite(x_r)):
-            raise InputError(f"x_r must be {self.num_axes} finite numbers {self.axes}, got {x_r}")
-        self.check_pose_angles(x_r, "the IK target")
-        return x_r
-
-    def _pose_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        self.model.SetPositions(self._context, q)
-        x, J, _ = self.kinematics(self._context, with_bias=False)
-        return x, J
-
-    def _newton(self, x_r, q, x, J, tolerance: float, max_iterations: int):
-        """Damped Newton steps towards x_r from q (whose pose x and Jacobian J are
-        given); returns (q, x, J) at the solution or raises InputError."""
-        lower, upper = self.model.GetPositionLowerLimits(), self.model.GetPositionUpperLimits()
-        square = self.num_axes == q.size
-        q_start, error = q, self.pose_error(x_r, x)
-        for _ in range(max_iterations):
-            norm = math.sqrt(error @ error)
-            if norm < tolerance:
-                return q, x, J
-            try:
-                step = np.linalg.solve(J, error) if square else np.linalg.lstsq(J, error)[0]
-            except np.linalg.LinAlgError:  # exactly singular: the least-squares step
-                step = np.linalg.lstsq(J, error)[0]
-            for _ in range(30):
-                q_new = np.clip(q + step, lower, upper)
-                x_new, J_new = self._pose_and_jacobian(q_new)
-                error_new = self.pose_error(x_r, x_new)
-                if math.sqrt(error_new @ error_new) < norm:
-                    break
-                step *= 0.5
-            else:
-                break
-            q, x, error, J = q_new, x_new, error_new, J_new
-        raise InputError(
-            f"inverse kinematics did not converge to x_r = {np.round(x_r, 6).tolist()} "
-            f"({self.axes}): residual {np.linalg.norm(error):.3g} after {max_iterations} "
-            f"iterations from q_guess {np.round(np.asarray(q_start, float), 4).tolist()}; "
-            f"the target may be out of reach or behind a joint limit"
-        )
+        """Returns the IK of every pose of the (T, m) `x_r` from `q_start`, NaN where
+        a pose has no solution (`drake_control.inverse_kinematics.track_ik`)."""
+        return inverse_kinematics.track_ik(self, x_r, q_start, tolerance=tolerance, stride=stride)

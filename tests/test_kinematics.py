@@ -653,7 +653,7 @@ def test_poses_and_batch_jacobians_equal_drake_row_by_row(robot, axes, one_by_on
     if one_by_one:
         ts._chain = None  # the path of models with other joint types
     q = np.array([q for _, q in random_configurations(robot, seed=50, count=20)])
-    x, J, singular = ts._batch_kinematics(q, jacobian=True)
+    x, J, singular = ts.batch_kinematics(q, jacobian=True)
     assert not singular.any()
     np.testing.assert_allclose(ts.poses(q), x, atol=0)
     for k, qk in enumerate(q):
