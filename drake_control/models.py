@@ -18,13 +18,13 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, SpatialInertia, UnitInertia
 
 from drake_control.errors import InputError
-from drake_control.robot_file import RobotOptions, add_robot_file, is_robot_file
+from drake_control.robot_file import TOOL_TIP, RobotOptions, add_robot_file, is_robot_file
 
 ROBOTS = ("arm6", "planar2")
 """The shipped robots' names; `add_robot` and `make_controller_model` also
 take the path of a URDF or SDF file (`drake_control.robot_file`)."""
 
-TOOL_FRAME = "tool_tip"
+TOOL_FRAME = TOOL_TIP
 SENSOR_JOINT = "ft_sensor"
 _DRAKE_NS = "http://drake.mit.edu"
 
@@ -168,8 +168,14 @@ def tool_tip_frame(plant: MultibodyPlant, robot: ModelInstanceIndex):
 
 
 def sensor_joint(plant: MultibodyPlant, robot: ModelInstanceIndex):
-    """The weld ``ft_sensor`` between `robot`'s flange and its tool."""
-    return plant.GetJointByName(SENSOR_JOINT, tool_instance(plant, robot))
+    """The weld ``ft_sensor`` between `robot`'s flange and its tool, or None for
+    a robot whose own tool frame is controlled (`RobotOptions.tool_frame`)."""
+    tool = tool_instance(plant, robot)
+    return (
+        plant.GetJointByName(SENSOR_JOINT, tool)
+        if plant.HasJointNamed(SENSOR_JOINT, tool)
+        else None
+    )
 
 
 def make_controller_model(

@@ -22,7 +22,7 @@ from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import ModelInstanceIndex, WeldJoint
+from pydrake.multibody.tree import FixedOffsetFrame, ModelInstanceIndex, WeldJoint
 
 from drake_control.errors import InputError
 
@@ -30,6 +30,8 @@ SUFFIXES = (".urdf", ".sdf")
 """The description files a robot may come from."""
 
 _ARM_JOINTS = ("revolute", "prismatic")
+TOOL_TIP = "tool_tip"
+"""The frame the scenarios control (`drake_control.models.TOOL_FRAME`)."""
 
 
 def is_robot_file(robot: str) -> bool:
@@ -68,6 +70,11 @@ class RobotOptions:
     task_axes: list[str] = dataclasses.field(default_factory=list)
     """The task axes; empty: all six."""
 
+    tool_frame: str = ""
+    """A frame of the model to control in place of our tool's tip (its own
+    tool); then no tool and no wrist sensor are added and the flange is not
+    needed: the joint and task laws run, the force laws refuse."""
+
 
 def add_robot_file(
     plant: MultibodyPlant,
@@ -100,6 +107,8 @@ def add_robot_file(
     (robot,) = instances
     _lock_joints(plant, robot, options.locked_joints, path)
     _weld_base(plant, robot, X_WB or RigidTransform(), path)
+    if options.tool_frame:
+        return _use_model_tool(plant, robot, options.tool_frame, options, efforts, path)
     if not flange:
         raise InputError(
             f"{path}: give the flange frame (--flange FRAME, ScenarioConfig.flange); "
@@ -110,11 +119,7 @@ def add_robot_file(
             f"{path}: no frame {flange!r}; the chain's last links: "
             f"{', '.join(_leaf_links(plant, robot))}"
         )
-    arm = _arm_joints(plant, robot, plant.GetFrameByName(flange, robot), path)
-    _add_actuators(plant, arm, efforts, options.effort_limits, path)
-    for joint in arm:
-        if joint.default_damping() == 0.0:
-            joint.set_default_damping(float(options.joint_damping))
+    _actuate_arm(plant, robot, plant.GetFrameByName(flange, robot), options, efforts, path)
     (tool,) = Parser(plant).AddModelsFromString(tool_sdf, "sdf")
     plant.RenameModelInstance(tool, f"{plant.GetModelInstanceName(robot)}_tool")
     plant.AddJoint(
@@ -125,6 +130,30 @@ def add_robot_file(
             RigidTransform(),
         )
     )
+    return robot
+
+
+def _actuate_arm(plant, robot, end, options: RobotOptions, efforts, path: str):
+    """Actuators and damping for the joints that move the frame `end`."""
+    arm = _arm_joints(plant, robot, end, path)
+    _add_actuators(plant, arm, efforts, options.effort_limits, path)
+    for joint in arm:
+        if joint.default_damping() == 0.0:
+            joint.set_default_damping(float(options.joint_damping))
+
+
+def _use_model_tool(plant, robot, name: str, options: RobotOptions, efforts, path: str):
+    """Makes the model's frame `name` the tool tip: a ``tool_tip`` frame on it
+    in the tool's model instance, where `drake_control.models` looks."""
+    if not plant.HasFrameNamed(name, robot):
+        raise InputError(
+            f"{path}: no frame {name!r} for robot_options.tool_frame; the chain's last "
+            f"links: {', '.join(_leaf_links(plant, robot))}"
+        )
+    frame = plant.GetFrameByName(name, robot)
+    _actuate_arm(plant, robot, frame, options, efforts, path)
+    tool = plant.AddModelInstance(f"{plant.GetModelInstanceName(robot)}_tool")
+    plant.AddFrame(FixedOffsetFrame(TOOL_TIP, frame, RigidTransform(), tool))
     return robot
 
 

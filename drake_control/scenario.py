@@ -77,8 +77,12 @@ class Scenario:
 
 
 def tip_radius(plant: MultibodyPlant, scene_graph: SceneGraph, robot: ModelInstanceIndex) -> float:
-    """Returns the radius [m] of the spherical collision geometry of the robot's tool."""
-    tool = sensor_joint(plant, robot).child_body()
+    """Returns the radius [m] of the spherical collision geometry of the robot's
+    tool; 0 for the model's own tool frame (a point, `RobotOptions.tool_frame`)."""
+    joint = sensor_joint(plant, robot)
+    if joint is None:
+        return 0.0
+    tool = joint.child_body()
     inspector = scene_graph.model_inspector()
     for geometry in plant.GetCollisionGeometriesForBody(tool):
         shape = inspector.GetShape(geometry)
@@ -110,6 +114,11 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
     """
     validate(config)
     spec = scenario_spec(config.controller)
+    if spec.family == "force" and config.robot_options.tool_frame:
+        raise InputError(
+            f"{config.controller} needs the scenarios' tool on the flange (its wrist sensor "
+            f"and contact tip); robot_options.tool_frame leaves it off"
+        )
     reference = default_reference(config)
     robot_model = dict(flange=config.flange, options=config.robot_options)
 

@@ -129,6 +129,21 @@ def test_ur5_force_parallel_presses_and_slides_without_chatter():
     assert alternation(force[half]) <= 1.5 * alternation(force[last & ~half]) + 1e-3
 
 
+def test_the_models_own_tool_frame_is_controlled_when_asked():
+    options = RobotOptions(tool_frame="tool0")
+    config = load_scenario(
+        "task-inverse-dynamics", robot=UR5, robot_options=options, reference="line"
+    )
+    scenario = build_scenario(config)
+    tip = scenario.task.model.GetFrameByName("tool_tip")
+    assert tip.body().name() == "tool0" and not scenario.plant.HasBodyNamed("tool")
+    result = simulate(scenario)
+    assert result.metrics["max_position_error_mm"] < 1.0, result.metrics
+    assert np.ptp(result.x_desired[:, 1]) > 0.05, "it moves"
+    with pytest.raises(InputError, match="needs the scenarios' tool on the flange"):
+        build_scenario(load_scenario("force-parallel", robot=UR5, robot_options=options))
+
+
 # -- A redundant arm with fingers ----------------------------------------------
 
 
