@@ -107,30 +107,34 @@ def add_robot_file(
     (robot,) = instances
     _lock_joints(plant, robot, options.locked_joints, path)
     _weld_base(plant, robot, X_WB or RigidTransform(), path)
+    tool_name = f"{plant.GetModelInstanceName(robot)}_tool"
     if options.tool_frame:
-        return _use_model_tool(plant, robot, options.tool_frame, options, efforts, path)
-    if not flange:
-        raise InputError(
-            f"{path}: give the flange frame (--flange FRAME, ScenarioConfig.flange); "
-            f"the chain's last links: {', '.join(_leaf_links(plant, robot))}"
-        )
-    if not plant.HasFrameNamed(flange, robot):
-        raise InputError(
-            f"{path}: no frame {flange!r}; the chain's last links: "
-            f"{', '.join(_leaf_links(plant, robot))}"
-        )
-    _actuate_arm(plant, robot, plant.GetFrameByName(flange, robot), options, efforts, path)
+        # The model's own tool: its frame is the tip, and nothing is added.
+        frame = _frame(plant, robot, options.tool_frame, "robot_options.tool_frame", path)
+        _actuate_arm(plant, robot, frame, options, efforts, path)
+        tool = plant.AddModelInstance(tool_name)
+        plant.AddFrame(FixedOffsetFrame(TOOL_TIP, frame, RigidTransform(), tool))
+        return robot
+    flange_frame = _frame(plant, robot, flange, "flange frame (--flange FRAME)", path)
+    _actuate_arm(plant, robot, flange_frame, options, efforts, path)
     (tool,) = Parser(plant).AddModelsFromString(tool_sdf, "sdf")
-    plant.RenameModelInstance(tool, f"{plant.GetModelInstanceName(robot)}_tool")
-    plant.AddJoint(
-        WeldJoint(
-            sensor_joint,
-            plant.GetFrameByName(flange, robot),
-            plant.GetBodyByName("tool", tool).body_frame(),
-            RigidTransform(),
-        )
-    )
+    plant.RenameModelInstance(tool, tool_name)
+    tool_frame = plant.GetBodyByName("tool", tool).body_frame()
+    plant.AddJoint(WeldJoint(sensor_joint, flange_frame, tool_frame, RigidTransform()))
     return robot
+
+
+def _frame(plant, robot, name: str, what: str, path: str):
+    """The model's frame `name`, given as `what`; InputError listing the ends of
+    the model's chains if it is empty or missing."""
+    ends = ", ".join(_leaf_links(plant, robot))
+    if not name:
+        raise InputError(f"{path}: give the {what}; the chain's last links: {ends}")
+    if not plant.HasFrameNamed(name, robot):
+        raise InputError(
+            f"{path}: no frame {name!r} for the {what}; the chain's last links: {ends}"
+        )
+    return plant.GetFrameByName(name, robot)
 
 
 def _actuate_arm(plant, robot, end, options: RobotOptions, efforts, path: str):
@@ -140,21 +144,6 @@ def _actuate_arm(plant, robot, end, options: RobotOptions, efforts, path: str):
     for joint in arm:
         if joint.default_damping() == 0.0:
             joint.set_default_damping(float(options.joint_damping))
-
-
-def _use_model_tool(plant, robot, name: str, options: RobotOptions, efforts, path: str):
-    """Makes the model's frame `name` the tool tip: a ``tool_tip`` frame on it
-    in the tool's model instance, where `drake_control.models` looks."""
-    if not plant.HasFrameNamed(name, robot):
-        raise InputError(
-            f"{path}: no frame {name!r} for robot_options.tool_frame; the chain's last "
-            f"links: {', '.join(_leaf_links(plant, robot))}"
-        )
-    frame = plant.GetFrameByName(name, robot)
-    _actuate_arm(plant, robot, frame, options, efforts, path)
-    tool = plant.AddModelInstance(f"{plant.GetModelInstanceName(robot)}_tool")
-    plant.AddFrame(FixedOffsetFrame(TOOL_TIP, frame, RigidTransform(), tool))
-    return robot
 
 
 def _first_line(error: Exception) -> str:
@@ -178,10 +167,9 @@ def _prepared_description(
         for child in list(parent):
             if child.tag == "collision":
                 parent.remove(child)
-        for attribute in ("filename",):
-            if attribute in parent.attrib:
-                parent.attrib[attribute] = _absolute(parent.attrib[attribute], file)
-        if parent.tag == "uri" and parent.text:
+        if "filename" in parent.attrib:  # URDF meshes
+            parent.attrib["filename"] = _absolute(parent.attrib["filename"], file)
+        if parent.tag == "uri" and parent.text:  # SDF meshes and includes
             parent.text = _absolute(parent.text.strip(), file)
     for inertial in root.iter("inertial"):
         _scale_inertial(inertial, mass_scale)
