@@ -1,14 +1,26 @@
-"""Benchmark section: resident memory over repeated builds."""
+#!/usr/bin/env python
+"""Benchmark section: resident memory over repeated builds, and over reuse of one build.
+
+Also runs alone, under any interpreter that has the package installed::
+
+    python benchmarks/bench_memory.py [--smoke] [--strict]
+    /tmp/venv312/bin/python benchmarks/bench_memory.py
+"""
 
 from __future__ import annotations
 
 import gc
 import importlib.metadata
+import platform
+import sys
 import tracemalloc
 import weakref
 
 from harness import (
+    FULL,
+    MEMORY_GROWTH_LIMIT_KIB,
     ROBOT,
+    SMOKE,
     Settings,
     add_scene,
     live_python_systems,
@@ -21,6 +33,7 @@ from drake_control import (
     load_scenario,
     simulate,
 )
+from drake_control.controller_base import weak_callback
 
 # --------------------------------------------------------------------------
 # Section: memory over repeated builds
@@ -62,29 +75,44 @@ def _memory_loop(make, count: int, trace: bool = False) -> dict:
     return out
 
 
-class _OneInputPort(LeafSystem):
-    """The smallest Python system with a port: the upstream probe of bench_memory."""
+def _output(context, output):
+    output.SetFromVector([0.0])
 
-    def __init__(self):
+
+class _Probe(LeafSystem):
+    """The smallest Python system with a port, its callback given three ways."""
+
+    def __init__(self, callback: str):
         super().__init__()
-        self.DeclareVectorInputPort("u", 1)
+        if callback == "none":
+            self.DeclareVectorInputPort("u", 1)
+        else:
+            calc = self._Calc if callback == "bound method" else weak_callback(self._Calc)
+            self.DeclareVectorOutputPort("y", 1, calc)
+
+    def _Calc(self, context, output):
+        output.SetFromVector([0.0])
+
+
+PROBES = {
+    "none": "an input port only",
+    "bound method": "an output port computed by a bound method",
+    "weak_callback": "an output port computed through weak_callback",
+}
 
 
 def pydrake_frees_python_systems() -> dict:
-    """Whether pydrake lets gc free (a) a Python LeafSystem with one input port
-    and (b) a Diagram holding it: the cause of any growth per build."""
-    system = _OneInputPort()
-    alone = weakref.ref(system)
-    del system
-    builder = DiagramBuilder()
-    held = weakref.ref(builder.AddSystem(_OneInputPort()))
-    diagram = weakref.ref(builder.Build())
-    del builder
-    gc.collect()
-    return {
-        "system_with_a_port_freed": alone() is None,
-        "diagram_holding_it_freed": diagram() is None and held() is None,
-    }
+    """For each kind of `_Probe`: whether gc frees it alone and inside a Diagram."""
+    freed = {}
+    for callback in PROBES:
+        alone = weakref.ref(_Probe(callback))
+        builder = DiagramBuilder()
+        held = weakref.ref(builder.AddSystem(_Probe(callback)))
+        diagram = builder.Build()
+        del builder, diagram
+        gc.collect()
+        freed[callback] = {"alone": alone() is None, "in_a_diagram": held() is None}
+    return freed
 
 
 def bench_memory(settings: Settings) -> dict:
@@ -108,7 +136,11 @@ def bench_memory(settings: Settings) -> dict:
     reuse = _memory_loop(lambda: simulate(scenario), count)
     return {
         "builds": count,
+        "python": platform.python_version(),
         "what": "build_scenario(force-parallel) + simulate(0.01 s), gc.collect() after each",
+        "limit_kib": MEMORY_GROWTH_LIMIT_KIB,
+        "per_build_kib": builds["rss_growth_second_half_kib_per_build"],
+        "reuse_per_run_kib": reuse["rss_growth_second_half_kib_per_build"],
         "scenario_builds": builds,
         "live_python_systems_added_per_build": (live_after - live_before) / (count + 1),
         "cpp_scene_builds": baseline,
@@ -117,9 +149,13 @@ def bench_memory(settings: Settings) -> dict:
     }
 
 
+def memory_passed(r: dict) -> bool:
+    return max(r["per_build_kib"], r["reuse_per_run_kib"]) <= r["limit_kib"]
+
+
 def print_memory(r: dict):
     b = r["scenario_builds"]
-    print(f"\n== Memory over {r['builds']} iterations of {r['what']}")
+    print(f"\n== Memory over {r['builds']} iterations of {r['what']}, Python {r['python']}")
     print(
         f"  RSS growth per build: first half {b['rss_growth_first_half_kib_per_build']:.0f} KiB, "
         f"second half {b['rss_growth_second_half_kib_per_build']:.0f} KiB "
@@ -128,21 +164,49 @@ def print_memory(r: dict):
         f"{b['python_heap_growth_second_half_kib_per_build']:.1f} KiB per build"
     )
     print(
-        f"  Python LeafSystem objects that stay alive after gc: "
+        f"  LeafSystem objects that stay alive after gc: "
         f"{r['live_python_systems_added_per_build']:.1f} per build"
     )
-    probe = {k: "freed" if v else "never freed" for k, v in r["pydrake"].items()}
-    print(
-        f"  pydrake {importlib.metadata.version('drake')}: a Python LeafSystem with one input "
-        f"port is {probe['system_with_a_port_freed']} by gc, a Diagram holding one is "
-        f"{probe['diagram_holding_it_freed']} (so each build keeps its whole diagram)"
-    )
-    for key, label in (
-        ("cpp_scene_builds", "C++-only scene builds (plant, scene graph, wall)"),
-        ("simulate_one_built_scenario", "simulate() of one built scenario, repeated"),
-    ):
-        c = r[key]
+    print(f"  pydrake {importlib.metadata.version('drake')}, Python {r['python']}: gc frees")
+    for callback, label in PROBES.items():
+        freed = r["pydrake"][callback]
         print(
-            f"  (anchor) {label}: {c['rss_growth_first_half_kib_per_build']:.0f} / "
-            f"{c['rss_growth_second_half_kib_per_build']:.0f} KiB per iteration"
+            f"    a Python LeafSystem with {label}: alone {'yes' if freed['alone'] else 'never'}, "
+            f"in a Diagram {'yes' if freed['in_a_diagram'] else 'never'}"
         )
+    print(
+        f"  (anchor) C++-only scene builds (plant, scene graph, wall): "
+        f"{r['cpp_scene_builds']['rss_growth_first_half_kib_per_build']:.0f} / "
+        f"{r['cpp_scene_builds']['rss_growth_second_half_kib_per_build']:.0f} KiB per iteration"
+    )
+    limit = r["limit_kib"]
+    for value, label in (
+        (r["per_build_kib"], "per build (build_scenario + simulate)"),
+        (r["reuse_per_run_kib"], "per run of one built scenario (simulate() on new contexts)"),
+    ):
+        verdict = "PASS" if value <= limit else "FAIL"
+        print(
+            f"  [{verdict}] RSS growth {label}, second half: {value:.1f} KiB "
+            f"(target <= {limit:g} KiB = 64 kB)"
+        )
+    if r["per_build_kib"] > limit and not r["pydrake"]["weak_callback"]["in_a_diagram"]:
+        print(
+            "  (upstream limit: this Python frees no Python LeafSystem that has a port in "
+            "pydrake 1.51, whatever its callbacks; build once and simulate many times)"
+        )
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--smoke", action="store_true", help=f"{SMOKE.memory_builds} builds")
+    parser.add_argument("--strict", action="store_true", help="exit 1 if a target fails")
+    args = parser.parse_args(argv)
+    result = bench_memory(SMOKE if args.smoke else FULL)
+    print_memory(result)
+    return 1 if args.strict and not memory_passed(result) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -25,6 +25,10 @@ from pathlib import Path
 from unittest import mock
 
 import numpy as np
+
+# Benchmark the checkout this file is in, not whichever drake_control is installed.
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
 from pydrake.multibody.plant import AddMultibodyPlant
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
@@ -53,9 +57,9 @@ SECTIONS = ("joint", "task", "force", "growth", "memory", "sweep")
 JOINT_RATIO_LIMIT, JOINT_RATIO_AIM = 1.15, 1.05
 CONTACT_RTF_LIMIT, CONTACT_RTF_AIM = 3.0, 5.0
 LINEARITY_LIMIT = 0.10
-MEMORY_GROWTH_LIMIT_KIB = 32.0
-"""Largest RSS growth per build [KiB] in the second half that counts as none
-(allocator noise; a C++-only scene build settles below 2 KiB per build)."""
+MEMORY_GROWTH_LIMIT_KIB = 62.5
+"""Largest RSS growth per build (or per run of one build) [KiB] in the second
+half: 64 kB, the issue's target (a C++-only scene build settles below 2 KiB)."""
 EQUIVALENCE_TOLERANCE = 1e-9
 
 
