@@ -51,6 +51,7 @@ import dataclasses
 import datetime
 import json
 import os
+import platform
 import sys
 import time
 from pathlib import Path
@@ -153,16 +154,21 @@ def evaluate_targets(results: dict) -> list[dict]:
             None,
         )
     if "memory" in results:
-        v = results["memory"]["scenario_builds"]["rss_growth_second_half_kib_per_build"]
-        add(
-            f"no memory growth over {results['memory']['builds']} builds (RSS, second half)",
-            v,
-            f"<= {MEMORY_GROWTH_LIMIT_KIB:g} KiB/build",
-            None,
-            v <= MEMORY_GROWTH_LIMIT_KIB,
-            None,
-            " KiB/build",
-        )
+        memory = results["memory"]
+        python = platform.python_version()
+        for what, v, unit in (
+            (f"builds (Python {python})", memory["per_build_kib"], "KiB/build"),
+            (f"runs of one build (Python {python})", memory["reuse_per_run_kib"], "KiB/run"),
+        ):
+            add(
+                f"no memory growth over {memory['builds']} {what}",
+                v,
+                f"<= {MEMORY_GROWTH_LIMIT_KIB:g} {unit}",
+                None,
+                v <= MEMORY_GROWTH_LIMIT_KIB,
+                None,
+                f" {unit}",
+            )
     return targets
 
 
