@@ -112,8 +112,9 @@ def test_the_pairs_compare_identical_laws(smoke):
 def test_every_target_is_reported(smoke):
     stdout, document = smoke
     names = [t["name"] for t in document["targets"]]
-    # Joint pairs, the force real-time factors, make_result per scenario, growth, memory.
-    assert len(names) == len(JOINT_PAIRS) + len(TASK_SCENARIOS) + 2 * len(FORCE_SCENARIOS) + 2
+    # Joint pairs, the force real-time factors, make_result per scenario, growth,
+    # memory per build and per run of one build.
+    assert len(names) == len(JOINT_PAIRS) + len(TASK_SCENARIOS) + 2 * len(FORCE_SCENARIOS) + 3
     for target in document["targets"]:
         assert isinstance(target["passed"], bool)
         assert ("[PASS] " + target["name"]) in stdout or ("[FAIL] " + target["name"]) in stdout
