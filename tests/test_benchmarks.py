@@ -50,6 +50,9 @@ def _numbers(value):
         yield value
 
 
+pytestmark = pytest.mark.slow  # the smoke run takes about 40 s
+
+
 @pytest.fixture(scope="module")
 def smoke(tmp_path_factory):
     out = tmp_path_factory.mktemp("benchmark") / "smoke.json"

@@ -90,7 +90,15 @@ def test_two_runs_are_identical(name, robot):
     _assert_identical(_moving_run(name, robot), _moving_run(name, robot))
 
 
-@pytest.mark.parametrize("name, robot", CASES)
+@pytest.mark.parametrize(
+    "name, robot",
+    [
+        pytest.param(
+            *case, marks=[pytest.mark.slow] if SCENARIOS[case[0]].family == "force" else []
+        )
+        for case in CASES
+    ],
+)
 def test_caching_disabled_gives_the_same_result(name, robot):
     _assert_identical(_moving_run(name, robot), _moving_run(name, robot, disable_caching=True))
 

@@ -43,6 +43,7 @@ def test_notebook_is_committed_clean(path: Path):
     assert "StartRecording" in source and "PublishRecording" in source, "no MeshCat recording"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
 def test_notebook_runs_to_the_end(path: Path, tmp_path, monkeypatch):
     from nbclient import NotebookClient
