@@ -85,6 +85,14 @@ def raise_for_non_finite_inputs(system: LeafSystem, context: Context):
             )
 
 
+@np.errstate(invalid="ignore", over="ignore", divide="ignore")
+def _quietly(compute):
+    """Returns compute() without numpy's floating-point warnings: a non-finite
+    input makes the arithmetic warn, and `check_finite`'s error says which.
+    (As a decorator, np.errstate makes its settings once, not on every call.)"""
+    return compute()
+
+
 def check_finite(system: LeafSystem, context: Context, what: str, compute):
     """Returns compute() if it is finite; else raises ValueError saying why.
 
@@ -93,9 +101,7 @@ def check_finite(system: LeafSystem, context: Context, what: str, compute):
     the inputs searched for the non-finite one, which the error then names.
     """
     try:
-        # A non-finite input makes the arithmetic warn; the error below says which.
-        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-            value = compute()
+        value = _quietly(compute)
         if all_finite(value):
             return value
     except np.linalg.LinAlgError:
@@ -116,16 +122,20 @@ def eval_state_into(
     port: InputPort,
     model: MultibodyPlant,
     model_context: Context,
+    continuous: bool | None = None,
 ) -> np.ndarray:
     """Returns x = [q; v] of `system`'s input `port`, set into `model_context`.
 
     A non-finite x is set too (it makes the result non-finite, which the
     result's check reports), except into a discrete model, whose
     SetPositionsAndVelocities would abort the process on it: then it raises
-    the ValueError naming the port.
+    the ValueError naming the port. `continuous` (whether `model` is; asked
+    of it if None) saves a call per step.
     """
     x = port.Eval(context)
-    if model.time_step() == 0.0:  # [q; v] is the whole state of a continuous model
+    if continuous is None:
+        continuous = model.time_step() == 0.0
+    if continuous:  # [q; v] is the whole state of a continuous model
         model_context.SetContinuousState(x)
     else:
         if not all_finite(x):
@@ -161,6 +171,7 @@ class ModelBasedController(LeafSystem):
             )
         self._model = model
         self._model_context = model.CreateDefaultContext()
+        self._model_is_continuous = model.time_step() == 0.0
         self._forces = MultibodyForces(model)
         # u = B^T tau; None where B is the identity (actuators in joint order).
         self._actuation_from_generalized = None if np.array_equal(B, np.eye(B.shape[0])) else B.T
@@ -188,7 +199,12 @@ class ModelBasedController(LeafSystem):
     def _eval_state(self, context: Context) -> np.ndarray:
         """Returns x = [q; v] from ``estimated_state``, loaded into the model context."""
         return eval_state_into(
-            self, context, self._estimated_state, self._model, self._model_context
+            self,
+            context,
+            self._estimated_state,
+            self._model,
+            self._model_context,
+            self._model_is_continuous,
         )
 
     def _gravity(self) -> np.ndarray:

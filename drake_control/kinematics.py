@@ -54,7 +54,12 @@ def angles_from_rotation(R: RotationMatrix | np.ndarray, tolerance: float = 1e-6
     AngleSingularityError where |cos(theta)| < `tolerance`.
     """
     M = R.matrix() if isinstance(R, RotationMatrix) else np.asarray(R)
-    (r00, _, _), (r10, _, _), (r20, r21, r22) = M.tolist()  # Python floats: fast
+    return np.array(_angles_of_rows(M.tolist(), tolerance))  # Python floats: fast
+
+
+def _angles_of_rows(rows, tolerance: float) -> tuple[float, float, float]:
+    """`angles_from_rotation` of R's rows as lists of Python floats (of [R p] too)."""
+    (r00, *_), (r10, *_), (r20, r21, r22, *_) = rows
     cos_theta = math.hypot(r00, r10)
     theta = math.atan2(-r20, cos_theta)
     if cos_theta < tolerance:
@@ -64,9 +69,7 @@ def angles_from_rotation(R: RotationMatrix | np.ndarray, tolerance: float = 1e-6
             f"choose an orientation away from theta = +-pi/2"
         )
     phi, psi = math.atan2(r10, r00), math.atan2(r21, r22)
-    return np.array(
-        [math.pi if phi == -math.pi else phi, theta, math.pi if psi == -math.pi else psi]
-    )
+    return math.pi if phi == -math.pi else phi, theta, math.pi if psi == -math.pi else psi
 
 
 def rotation_from_angles(angles: Sequence[float]) -> RotationMatrix:
@@ -123,6 +126,7 @@ def wrap_angle(angle):
     return np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), 2.0 * np.pi)
 
 
+_TWO_PI = 2.0 * math.pi
 _ORIGIN = np.zeros(3)
 _KV = JacobianWrtVariable.kV
 
@@ -179,6 +183,7 @@ class TaskSpace:
         self._world = model.world_frame()
         self._rows = np.array([AXES.index(a) for a in self.axes])
         self._angle_rows = np.flatnonzero(self._rows >= 3)
+        self._angle_row_list = self._angle_rows.tolist()
         self._uses_angles = self._angle_rows.size > 0
         # Whether x is a selection of [x y z] (or of all six) rather than all of it.
         self._selects = not np.array_equal(self._rows, np.arange(6 if self._uses_angles else 3))
@@ -189,10 +194,6 @@ class TaskSpace:
             self._chain = None  # other joint types: one Drake evaluation per configuration
 
     # -- Kinematics at a context of `model` ---------------------------------
-
-    def _angles(self, context: Context) -> np.ndarray:
-        R = self._frame.CalcRotationMatrixInWorld(context)
-        return angles_from_rotation(R, self.singularity_tolerance)
 
     def full_pose(self, context: Context) -> np.ndarray:
         """Returns all six components [x y z phi theta psi] (angles checked)."""
@@ -211,24 +212,26 @@ class TaskSpace:
         passing the velocities `v` of `context` that they already hold.
         """
         model, world, frame = self.model, self._world, self._frame
-        X_WE = frame.CalcPoseInWorld(context)
+        # One 3x4 array [R p] and Python floats: fewer pydrake objects per step.
+        X_WE = frame.CalcPoseInWorld(context).GetAsMatrix34().tolist()
         J_WE = model.CalcJacobianSpatialVelocity(context, _KV, frame, _ORIGIN, world, world)
+        px, py, pz = X_WE[0][3], X_WE[1][3], X_WE[2][3]
         if self._uses_angles:
-            angles = angles_from_rotation(X_WE.rotation(), self.singularity_tolerance)
-            phi, theta, _ = angles.tolist()
+            phi, theta, psi = _angles_of_rows(X_WE, self.singularity_tolerance)
             T = _pose_rate_map(phi, theta)
-            x = np.concatenate((X_WE.translation(), angles))
+            x = np.array((px, py, pz, phi, theta, psi))
             J = T @ J_WE
         else:
-            x, J = X_WE.translation(), J_WE[3:]
+            x, J = np.array((px, py, pz)), J_WE[3:]
         bias = None
         if with_bias:
             A = model.CalcBiasSpatialAcceleration(context, _KV, frame, _ORIGIN, world, world)
+            A = A.get_coeffs()
             if self._uses_angles:
                 rates = J[3:] @ (model.GetVelocities(context) if v is None else v)
-                bias = T @ A.get_coeffs() - _angle_bias_correction(phi, theta, rates.tolist())
+                bias = T @ A - _angle_bias_correction(phi, theta, rates.tolist())
             else:
-                bias = A.translational()
+                bias = A[3:]
             if self._selects:
                 bias = bias[self._rows]
         if self._selects:
@@ -314,7 +317,9 @@ class TaskSpace:
         E^T times the world torque, so that J^T f is the joint torque.
         """
         if self._uses_angles:
-            f = np.concatenate((force_W, angle_rate_matrix(self._angles(context)).T @ torque_W))
+            R = self._frame.CalcRotationMatrixInWorld(context).matrix().tolist()
+            angles = _angles_of_rows(R, self.singularity_tolerance)
+            f = np.concatenate((force_W, angle_rate_matrix(angles).T @ torque_W))
         else:
             f = np.array(force_W, dtype=float)
         return f[self._rows] if self._selects else f
@@ -342,6 +347,11 @@ class TaskSpace:
         e = np.subtract(x_r, x, dtype=float)
         if self._uses_angles:
             rows = self._angle_rows
+            if e.ndim == 1:  # one pose: wrap_angle's formula on Python floats
+                values = e.tolist()
+                for i in self._angle_row_list:
+                    values[i] = math.pi - (math.pi - values[i]) % _TWO_PI
+                return np.array(values)
             e[..., rows] = wrap_angle(e[..., rows])
         return e
 

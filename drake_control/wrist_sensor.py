@@ -284,6 +284,7 @@ class SensorOutput(LeafSystem):
         tool_inertia = tool.default_spatial_inertia()
         self._weight_W = tool_inertia.get_mass() * model.gravity_field().gravity_vector()
         self._model_context = model.CreateDefaultContext()
+        self._continuous = model.time_step() == 0.0
         X_JcTip = model.GetFrameByName(task.frame_name).CalcPose(
             self._model_context, self._sensor_frame
         )
@@ -304,7 +305,8 @@ class SensorOutput(LeafSystem):
             "estimated_state", 2 * model.num_velocities()
         )
         self._tare = self.DeclareDiscreteState(6)  # the zero, at the tip in Jc
-        if tare_time is not None:
+        self._has_tare = tare_time is not None
+        if self._has_tare:
             self.DeclarePeriodicDiscreteUpdateEvent(_NEVER, tare_time, weak_callback(self._Tare))
         tickets = {self.all_input_ports_ticket(), self.xd_ticket()}
         self._measured_force = self.DeclareVectorOutputPort(
@@ -341,7 +343,9 @@ class SensorOutput(LeafSystem):
     def _tip_wrench_Jc(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
         """Returns ([torque; force] at the tip in Jc before the tare, R_WJc)."""
         model = self.task.model
-        eval_state_into(self, context, self._estimated_state, model, self._model_context)
+        eval_state_into(
+            self, context, self._estimated_state, model, self._model_context, self._continuous
+        )
         R_WJc = self._sensor_frame.CalcRotationMatrixInWorld(self._model_context).matrix()
         reading = self._reading.Eval(context)
         return self._reaction_to_tip @ reading + self._weight_to_tip @ (
@@ -351,7 +355,8 @@ class SensorOutput(LeafSystem):
     def _environment_wrench(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
         """Returns (torque_W, force_W) that the tool exerts on the environment, at the tip."""
         wrench_Jc, R_WJc = self._tip_wrench_Jc(context)
-        wrench_Jc = wrench_Jc - context.get_discrete_state(self._tare).get_value()
+        if self._has_tare:  # else the zero stays 0
+            wrench_Jc = wrench_Jc - context.get_discrete_state(self._tare).get_value()
         torque_W, force_W = wrench_Jc.reshape(2, 3) @ R_WJc.T
         return torque_W, force_W
 
