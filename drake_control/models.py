@@ -18,7 +18,13 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, SpatialInertia, UnitInertia
 
 from drake_control.errors import InputError
-from drake_control.robot_file import TOOL_TIP, RobotOptions, add_robot_file, is_robot_file
+from drake_control.robot_file import (
+    TOOL_TIP,
+    RobotOptions,
+    add_robot_file,
+    is_robot_file,
+    tool_instance_name,
+)
 
 ROBOTS = ("arm6", "planar2")
 """The shipped robots' names; `add_robot` and `make_controller_model` also
@@ -159,7 +165,7 @@ def tool_instance(plant: MultibodyPlant, robot: ModelInstanceIndex) -> ModelInst
     shipped robot, the one `add_robot` added beside a robot from a file."""
     if plant.HasFrameNamed(TOOL_FRAME, robot):
         return robot
-    return plant.GetModelInstanceByName(f"{plant.GetModelInstanceName(robot)}_tool")
+    return plant.GetModelInstanceByName(tool_instance_name(plant.GetModelInstanceName(robot)))
 
 
 def tool_tip_frame(plant: MultibodyPlant, robot: ModelInstanceIndex):

@@ -34,6 +34,11 @@ TOOL_TIP = "tool_tip"
 """The frame the scenarios control (`drake_control.models.TOOL_FRAME`)."""
 
 
+def tool_instance_name(robot_name: str) -> str:
+    """The model instance that holds the tool of the robot instance `robot_name`."""
+    return f"{robot_name}_tool"
+
+
 def is_robot_file(robot: str) -> bool:
     """Whether `robot` names a description file rather than a shipped robot."""
     return str(robot).lower().endswith(SUFFIXES)
@@ -107,7 +112,7 @@ def add_robot_file(
     (robot,) = instances
     _lock_joints(plant, robot, options.locked_joints, path)
     _weld_base(plant, robot, X_WB or RigidTransform(), path)
-    tool_name = f"{plant.GetModelInstanceName(robot)}_tool"
+    tool_name = tool_instance_name(plant.GetModelInstanceName(robot))
     if options.tool_frame:
         # The model's own tool: its frame is the tip, and nothing is added.
         frame = _frame(plant, robot, options.tool_frame, "robot_options.tool_frame", path)

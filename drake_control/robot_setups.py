@@ -216,7 +216,7 @@ def derive_setup(model, options, wall_distance: float, tip_radius: float) -> Rob
                 q = _nearest_zero(model, task.solve_ik(home, guess))
             except ValueError:
                 continue
-            score = np.linalg.svd(task.jacobian(_context(task, q)), compute_uv=False)[-1]
+            score = np.linalg.svd(task.pose_and_jacobian(q)[1], compute_uv=False)[-1]
             candidates.append((score, home, q))
     best = None
     for _, home, q in sorted(candidates, key=lambda c: -c[0]):
@@ -271,9 +271,3 @@ def _nearest_zero(model, q):
     turns = 2 * np.pi * np.round(q / (2 * np.pi))
     low, high = model.GetPositionLowerLimits(), model.GetPositionUpperLimits()
     return np.where((q - turns >= low) & (q - turns <= high), q - turns, q)
-
-
-def _context(task: TaskSpace, q):
-    context = task.model.CreateDefaultContext()
-    task.model.SetPositions(context, q)
-    return context

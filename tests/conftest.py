@@ -53,3 +53,15 @@ def critically_damped(e0, omega: float, t: np.ndarray) -> np.ndarray:
     from rest at e0, at the times `t` (one row per time)."""
     t = np.asarray(t)[:, None]
     return np.asarray(e0) * (1 + omega * t) * np.exp(-omega * t)
+
+
+def sequential_ik(task, x_r, q_start):
+    """The reference IK of a path: `solve_ik` of each pose from the previous
+    solution (NaN where there is none)."""
+    out, q = np.full((len(x_r), q_start.size), np.nan), q_start
+    for k, target in enumerate(x_r):
+        try:
+            q = out[k] = task.solve_ik(target, q, tolerance=1e-10)
+        except ValueError:
+            pass
+    return out

@@ -10,6 +10,7 @@ import functools
 
 import numpy as np
 import pytest
+from conftest import sequential_ik
 from pydrake.math import RotationMatrix
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
@@ -676,17 +677,6 @@ def test_poses_raise_at_the_angle_singularity():
         pytest.skip("no singular configuration on this line")
     with pytest.raises(AngleSingularityError):
         ts.poses(np.vstack([q, q_s]))
-
-
-def sequential_ik(ts, x_r, q_start):
-    """The reference: `solve_ik` of each pose from the previous solution (NaN if none)."""
-    out, q = np.full((len(x_r), q_start.size), np.nan), q_start
-    for k, target in enumerate(x_r):
-        try:
-            q = out[k] = ts.solve_ik(target, q, tolerance=1e-10)
-        except ValueError:
-            pass
-    return out
 
 
 def smooth_joint_path(robot, samples=1500):

@@ -3,6 +3,7 @@ x_desired, checked against Drake's forward kinematics and the sequential solver.
 
 import numpy as np
 import pytest
+from conftest import sequential_ik
 
 from drake_control import ROBOTS, TaskSpace, make_controller_model
 
@@ -12,17 +13,6 @@ RUNS = [
     ("force-direct", "press"),
     ("force-parallel", "slide"),
 ]
-
-
-def sequential_ik(task, x_r, q_start):
-    """The previous algorithm: each pose from the previous solution (NaN if none)."""
-    out, q = np.full((len(x_r), q_start.size), np.nan), q_start
-    for k, target in enumerate(x_r):
-        try:
-            q = out[k] = task.solve_ik(target, q, tolerance=1e-10)
-        except ValueError:
-            pass
-    return out
 
 
 @pytest.mark.parametrize("robot", ROBOTS)

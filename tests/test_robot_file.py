@@ -76,17 +76,11 @@ def test_panda_gets_actuators_and_damping_where_its_file_has_none():
 
 def test_the_derived_home_faces_the_wall_just_before_it():
     scenario = build_scenario(ur5("force-parallel"))
-    x = scenario.task.pose(_context_at(scenario.task, scenario.q0))
+    x, _ = scenario.task.pose_and_jacobian(scenario.q0)
     wall = scenario.config.wall.distance
     assert x[0] == pytest.approx(wall - scenario.tip_radius - HOME_GAP, abs=1e-9)
     np.testing.assert_allclose(x[3:], [np.pi / 2, 0.0, np.pi / 2], atol=1e-9)
     assert np.all(np.abs(scenario.q0) <= np.pi), "turned toward zero where the limits allow"
-
-
-def _context_at(task, q):
-    context = task.model.CreateDefaultContext()
-    task.model.SetPositions(context, q)
-    return context
 
 
 # -- The laws on a third-party arm ---------------------------------------------
