@@ -362,6 +362,7 @@ def bench_joint(settings: Settings) -> dict:
             "drake_spread": spread(times["drake"]),
             "python_floor_median_s": medians["drake_python_pass_through"],
             "python_floor_ratio": medians["drake_python_pass_through"] / medians["drake"],
+            "ratio_to_python_floor": medians["ours"] / medians["drake_python_pass_through"],
             "python_floor_us_per_step": (medians["drake_python_pass_through"] - medians["drake"])
             / steps
             * 1e6,
@@ -375,6 +376,9 @@ def bench_joint(settings: Settings) -> dict:
         if "python_lean" in medians:
             entry["python_lean_median_s"] = medians["python_lean"]
             entry["python_lean_ratio"] = medians["python_lean"] / medians["drake"]
+            entry["python_lean_floor_ratio"] = (
+                medians["python_lean"] / medians["drake_python_pass_through"]
+            )
             entry["python_lean_us_per_eval"] = eval_us["python_lean"]
             entry["python_lean_actuation_difference"] = lean_difference
         out[pair["key"]] = entry
@@ -406,14 +410,16 @@ def print_joint(results: dict):
                 "us/eval"
             )
         print(
-            f"    (info) one Python crossing: Drake's controller + a Python pass-through "
+            f"    one Python crossing: Drake's controller + a Python pass-through "
             f"LeafSystem: {r['python_floor_median_s']:.4f} s, ratio "
-            f"{r['python_floor_ratio']:.3f} ({r['python_floor_us_per_step']:+.1f} us/step)"
+            f"{r['python_floor_ratio']:.3f} ({r['python_floor_us_per_step']:+.1f} us/step); "
+            f"ours / that = {r['ratio_to_python_floor']:.3f} (the target)"
         )
         if "python_lean_ratio" in r:
             print(
                 f"    (info) leanest Python LeafSystem of the same law: "
                 f"{r['python_lean_median_s']:.4f} s, lean / C++ = {r['python_lean_ratio']:.3f}, "
+                f"lean / (C++ + pass-through) = {r['python_lean_floor_ratio']:.3f}, "
                 f"{r['python_lean_us_per_eval']:.1f} us/eval"
             )
     print(

@@ -28,14 +28,20 @@ from drake_control import (
     build_scenario,
     load_scenario,
 )
+from drake_control.ground_truth import wall_weld
+from drake_control.models import sensor_joint
+from drake_control.wrist_sensor import WeldReaction
 
 # --------------------------------------------------------------------------
 # Sections: task-space and force scenarios
 
 
-def _replay_loop(scenario, actuation: np.ndarray, shift: int):
+def _replay_loop(scenario, actuation: np.ndarray, shift: int, weld_read: bool = False):
     """The scenario's scene alone, driven open loop by the recorded actuation, held
-    over each step (step j applies logged sample j + shift); with a state logger."""
+    over each step (step j applies logged sample j + shift); with a state logger.
+    With `weld_read`, also the force scenarios' one Python read of the reaction
+    forces (the wrist sensor's weld and the wall's), logged: the floor of any
+    Python sensor in the loop."""
     config = scenario.config
     builder = DiagramBuilder()
     plant, instance = add_scene(builder, config.wall, config.payload_mass, config.time_step)
@@ -49,6 +55,13 @@ def _replay_loop(scenario, actuation: np.ndarray, shift: int):
     state_port = plant.get_state_output_port(instance)
     logger = builder.AddSystem(VectorLogSink(state_port.size(), config.time_step))
     builder.Connect(state_port, logger.get_input_port())
+    if weld_read:
+        reactions = builder.AddSystem(
+            WeldReaction(plant, [sensor_joint(plant, instance), wall_weld(plant)])
+        )
+        builder.Connect(plant.get_reaction_forces_output_port(), reactions.get_input_port())
+        readings = builder.AddSystem(VectorLogSink(12, config.time_step))
+        builder.Connect(reactions.get_output_port(), readings.get_input_port())
     return builder.Build(), plant, instance, logger
 
 
@@ -80,7 +93,7 @@ def _controller_inputs(scenario) -> dict[str, np.ndarray]:
     }
 
 
-def bench_scenario(name: str, settings: Settings, **config_overrides) -> dict:
+def bench_scenario(name: str, settings: Settings, force: bool = False, **config_overrides) -> dict:
     overrides = {"robot": ROBOT, **config_overrides}
     if settings.scenario_duration is not None:
         overrides["duration"] = settings.scenario_duration
@@ -106,19 +119,27 @@ def bench_scenario(name: str, settings: Settings, **config_overrides) -> dict:
     replay = _replay_loop(scenario, result.actuation, shift)
     deviation = _replay_deviation(replay, scenario, result, duration)
 
-    def run_replay():
-        diagram, plant, instance, _ = replay
-        return run_loop(diagram, plant, instance, scenario.q0, duration)[0]
-
-    times, cpu = alternate(
-        {"closed_loop": lambda: fast_simulate(scenario), "plant_alone": run_replay},
-        settings.scenario_repeats,
-    )
+    candidates = {"closed_loop": lambda: fast_simulate(scenario)}
+    loops = {"plant_alone": replay}
+    if force:
+        loops["plant_weld_read"] = _replay_loop(scenario, result.actuation, shift, weld_read=True)
+    for key, (diagram, plant, instance, _) in loops.items():
+        candidates[key] = lambda d=diagram, p=plant, i=instance: run_loop(
+            d, p, i, scenario.q0, duration
+        )[0]
+    times, cpu = alternate(candidates, settings.scenario_repeats)
     closed, plant = median(times["closed_loop"]), median(times["plant_alone"])
     closed_cpu, plant_cpu = median(cpu["closed_loop"]), median(cpu["plant_alone"])
     inputs = _controller_inputs(scenario)
     eval_us = us_per_eval(scenario.controller, inputs, settings.eval_calls)
+    floor = {}
+    if force:
+        floor = {
+            "plant_weld_read_median_s": median(times["plant_weld_read"]),
+            "plant_weld_read_ratio": median(times["plant_weld_read"]) / plant,
+        }
     return {
+        **floor,
         "controller": type(scenario.controller).__name__,
         "simulated_s": duration,
         "steps": steps,
@@ -178,6 +199,12 @@ def print_scenarios(title: str, results: dict, force: bool):
             f"contact in {100 * r['contact_fraction']:.0f}% of samples; simulate() call "
             f"{r['simulate_call_s']:.2f} s"
         )
+        if "plant_weld_read_ratio" in r:
+            print(
+                f"    floor: the plant alone + the loop's one Python read of the reaction "
+                f"forces (sensor weld and wall weld, logged): {r['plant_weld_read_ratio']:.2f} "
+                f"plants; the closed loop: {r['ratio_to_plant']:.2f} plants"
+            )
         share = r["make_result_share"]
         print(
             f"    make_result (post-processing into a Result): {1e3 * r['make_result_s']:.1f} ms "

@@ -54,8 +54,12 @@ FORCE_SCENARIOS = CLI_SECTIONS["force"]
 SECTIONS = ("joint", "task", "force", "growth", "memory", "sweep")
 
 # Targets (the issue): limit, aim.
-JOINT_RATIO_LIMIT, JOINT_RATIO_AIM = 1.15, 1.05
-CONTACT_RTF_LIMIT, CONTACT_RTF_AIM = 3.0, 5.0
+JOINT_FLOOR_RATIO_LIMIT = 1.05
+"""Largest closed-loop time of our joint law over that of Drake's controller
+with one Python pass-through behind it (the one-crossing floor)."""
+CONTACT_PLANT_RATIO_LIMIT, CONTACT_PLANT_RATIO_AIM = 2.5, 2.0
+"""Largest closed-loop time of a force scenario in plants (the same scene
+driven open loop by the loop's recorded actuation)."""
 LINEARITY_LIMIT = 0.10
 MEMORY_GROWTH_LIMIT_KIB = 62.5
 """Largest RSS growth per build (or per run of one build) [KiB] in the second

@@ -62,13 +62,12 @@ from bench_memory import bench_memory, print_memory
 from bench_scenarios import bench_scenario, print_scenarios
 from bench_sweep import SWEEP_THROUGHPUT_LIMIT, bench_sweep, print_sweep
 from harness import (
-    CONTACT_RTF_AIM,
-    CONTACT_RTF_LIMIT,
+    CONTACT_PLANT_RATIO_AIM,
+    CONTACT_PLANT_RATIO_LIMIT,
     EQUIVALENCE_TOLERANCE,
     FORCE_SCENARIOS,
     FULL,
-    JOINT_RATIO_AIM,
-    JOINT_RATIO_LIMIT,
+    JOINT_FLOOR_RATIO_LIMIT,
     LINEARITY_LIMIT,
     MAKE_RESULT_SHARE_LIMIT,
     MEMORY_GROWTH_LIMIT_KIB,
@@ -102,25 +101,25 @@ def evaluate_targets(results: dict) -> list[dict]:
         )
 
     for key, r in results.get("joint", {}).items():
-        v = r["ratio"]
+        v = r["ratio_to_python_floor"]
         add(
-            f"joint {key}: ours / C++ time",
+            f"joint {key}: ours / (C++ controller + one Python pass-through) time",
             v,
-            f"<= {JOINT_RATIO_LIMIT}",
-            f"<= {JOINT_RATIO_AIM}",
-            v <= JOINT_RATIO_LIMIT,
-            v <= JOINT_RATIO_AIM,
+            f"<= {JOINT_FLOOR_RATIO_LIMIT}",
+            None,
+            v <= JOINT_FLOOR_RATIO_LIMIT,
+            None,
         )
     for name, r in results.get("force", {}).items():
-        v = r["real_time_factor"]
+        v = r["ratio_to_plant"]
         add(
-            f"{name}: real-time factor",
+            f"{name}: closed loop / plant alone time",
             v,
-            f">= {CONTACT_RTF_LIMIT}",
-            f">= {CONTACT_RTF_AIM}",
-            v >= CONTACT_RTF_LIMIT,
-            v >= CONTACT_RTF_AIM,
-            "x",
+            f"<= {CONTACT_PLANT_RATIO_LIMIT}",
+            f"<= {CONTACT_PLANT_RATIO_AIM}",
+            v <= CONTACT_PLANT_RATIO_LIMIT,
+            v <= CONTACT_PLANT_RATIO_AIM,
+            " plants",
         )
     for family in ("task", "force"):
         for name, r in results.get(family, {}).items():
@@ -214,7 +213,9 @@ def main(argv: list[str] | None = None) -> int:
         results["task"] = {name: bench_scenario(name, settings) for name in TASK_SCENARIOS}
         print_scenarios("Task space: closed loop vs the plant alone", results["task"], False)
     if "force" in sections:
-        results["force"] = {name: bench_scenario(name, settings) for name in FORCE_SCENARIOS}
+        results["force"] = {
+            name: bench_scenario(name, settings, force=True) for name in FORCE_SCENARIOS
+        }
         print_scenarios("Force control (contact)", results["force"], True)
         if settings.mode == "full":
             # For information (not a target): the same scenario at 500 Hz, the

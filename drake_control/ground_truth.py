@@ -82,52 +82,68 @@ class ContactForceMonitor(LeafSystem):
         output.SetFromVector(total)
 
 
+def wall_weld(plant: MultibodyPlant):
+    """The weld that holds the wall's body (model instance "wall") to the world."""
+    wall = plant.GetModelInstanceByName("wall")
+    (body,) = [plant.get_body(b) for b in plant.GetBodyIndices(wall)]
+    return next(
+        plant.get_joint(j)
+        for j in plant.GetJointIndices(wall)
+        if plant.get_joint(j).child_body().index() == body.index()
+    )
+
+
 class WallForce(Diagram):
     """Ground truth for logging: the total contact force on the wall, world frame [N].
 
     The wall is welded to the world and at rest, so the contact force on it
     balances the weld's reaction and its weight: f = -(F_weld + m g). The
-    weld's reaction comes from the plant's reaction-force output, which the
-    wrist sensor evaluates anyway (no second walk over ``ContactResults``;
-    `ContactForceMonitor` computes the same from them, and the tests check
-    the two agree). For logging only: controllers use `WristForceSensor`.
+    weld's reaction comes from the plant's reaction-force output (no walk
+    over ``ContactResults``; `ContactForceMonitor` computes the same from
+    them, and the tests check the two agree). For logging only: controllers
+    use `WristForceSensor`.
 
     .. pydrake_system::
 
         name: WallForce
         input_ports:
-        - reaction_forces
+        - reaction_forces (weld_reading with weld_reading=True)
         output_ports:
         - force_on_wall
+
+    Args:
+        plant: the plant with the wall (finalized).
+        weld_reading: take the wall weld's reading ([torque; force] in its
+            child frame, 6) on an input ``weld_reading`` instead of
+            ``reaction_forces``, from a `WeldReaction` that the wrist sensor
+            shares (one read per step).
     """
 
-    def __init__(self, plant: MultibodyPlant):
+    def __init__(self, plant: MultibodyPlant, weld_reading: bool = False):
         super().__init__()
-        wall = plant.GetModelInstanceByName("wall")
-        (body,) = [plant.get_body(b) for b in plant.GetBodyIndices(wall)]
-        weld = next(
-            plant.get_joint(j)
-            for j in plant.GetJointIndices(wall)
-            if plant.get_joint(j).child_body().index() == body.index()
-        )
+        weld = wall_weld(plant)
         context = plant.CreateDefaultContext()
         R_WJc = weld.frame_on_child().CalcRotationMatrixInWorld(context).matrix()
-        weight_W = body.default_mass() * plant.gravity_field().gravity_vector()
+        weight_W = weld.child_body().default_mass() * plant.gravity_field().gravity_vector()
         builder = DiagramBuilder()
-        reaction = builder.AddNamedSystem("weld", WeldReaction(plant, weld))
         # force_on_wall = -R_WJc [0 I] [torque; force]_Jc - m g.
         D = -R_WJc @ np.hstack([np.zeros((3, 3)), np.eye(3)])
         balance = builder.AddNamedSystem(
             "balance",
             AffineSystem(np.zeros((0, 0)), np.zeros((0, 6)), [], np.zeros((3, 0)), D, -weight_W),
         )
-        builder.Connect(reaction.get_output_port(), balance.get_input_port())
-        builder.ExportInput(reaction.get_input_port(), "reaction_forces")
+        if weld_reading:
+            builder.ExportInput(balance.get_input_port(), "weld_reading")
+        else:
+            reaction = builder.AddNamedSystem("weld", WeldReaction(plant, weld))
+            builder.Connect(reaction.get_output_port(), balance.get_input_port())
+            builder.ExportInput(reaction.get_input_port(), "reaction_forces")
         builder.ExportOutput(balance.get_output_port(), "force_on_wall")
         builder.BuildInto(self)
 
     def get_input_port(self):
-        return self.GetInputPort("reaction_forces")
+        """The only input: ``reaction_forces`` or ``weld_reading``."""
+        return super().get_input_port(0)
 
     def get_output_port(self):
         return self.GetOutputPort("force_on_wall")

@@ -27,7 +27,7 @@ from pydrake.multibody.plant import (
 )
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import TrajectorySource, VectorLogSink
+from pydrake.systems.primitives import Demultiplexer, TrajectorySource, VectorLogSink
 
 from drake_control.config import (
     ScenarioConfig,
@@ -39,7 +39,7 @@ from drake_control.controller_base import SampleAndHold
 from drake_control.errors import InputError
 from drake_control.force_control import ForceAdmittance, ParallelComposition
 from drake_control.gains import task_inertia
-from drake_control.ground_truth import WallForce
+from drake_control.ground_truth import WallForce, wall_weld
 from drake_control.kinematics import TaskSpace
 from drake_control.laws import LawSetup
 from drake_control.models import (
@@ -51,7 +51,7 @@ from drake_control.models import (
 )
 from drake_control.references import force_ramp, joint_trajectory, task_reference_source
 from drake_control.robot_setups import joint_waypoint_trajectory, robot_setup, task_path
-from drake_control.wrist_sensor import WristForceSensor
+from drake_control.wrist_sensor import WeldReaction, WristForceSensor
 
 
 @dataclasses.dataclass
@@ -192,6 +192,9 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
     builder.Connect(state_port, controller.get_input_port_estimated_state())
 
     sensor = admittance = None
+    contact = builder.AddNamedSystem(
+        "contact_force", WallForce(plant, weld_reading=spec.family == "force")
+    )
     if spec.family == "joint":
         builder.Connect(state_source.get_output_port(), controller.get_input_port_desired_state())
         if controller.HasInputPort("desired_acceleration"):
@@ -216,7 +219,7 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
         log("desired_pose", path_source.get_output_port_pose())
     else:
         sensor, admittance = _add_force_loop(
-            builder, config, plant, robot, task, q0, controller, path_source, log
+            builder, config, plant, robot, task, q0, controller, path_source, contact, log
         )
 
     actuation = controller.get_output_port_actuation()
@@ -228,8 +231,8 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
 
     log("state", state_port)
     log("actuation", plant.get_net_actuation_output_port(robot))
-    contact = builder.AddNamedSystem("contact_force", WallForce(plant))
-    builder.Connect(plant.get_reaction_forces_output_port(), contact.get_input_port())
+    if sensor is None:
+        builder.Connect(plant.get_reaction_forces_output_port(), contact.get_input_port())
     log("force_contact", contact.get_output_port())
 
     if meshcat is not None:
@@ -279,13 +282,24 @@ def admittance_parameters(config: ScenarioConfig, task: TaskSpace, q0) -> tuple[
     return mass, damping
 
 
-def _add_force_loop(builder, config, plant, robot, task, q0, controller, path_source, log):
-    """Wires 7.46-7.51: sensor -> admittance -> (parallel composition) -> controller."""
+def _add_force_loop(builder, config, plant, robot, task, q0, controller, path_source, contact, log):
+    """Wires 7.46-7.51: sensor -> admittance -> (parallel composition) -> controller.
+
+    The wrist sensor and the ground truth `contact` (a WallForce) share one
+    read of the plant's reaction forces: the sensor's weld and the wall's.
+    """
     m = task.num_axes
     normal_axis = task.axes.index("x")
     mass, damping = admittance_parameters(config, task, q0)
     selection = np.zeros(m, bool)
     selection[normal_axis] = True
+    reactions = builder.AddNamedSystem(
+        "weld_reactions", WeldReaction(plant, [sensor_joint(plant, robot), wall_weld(plant)])
+    )
+    builder.Connect(plant.get_reaction_forces_output_port(), reactions.get_input_port())
+    readings = builder.AddNamedSystem("weld_readings", Demultiplexer([6, 6]))
+    builder.Connect(reactions.get_output_port(), readings.get_input_port())
+    builder.Connect(readings.get_output_port(1), contact.get_input_port())
     sensor = builder.AddNamedSystem(
         "wrist_sensor",
         WristForceSensor(
@@ -297,11 +311,10 @@ def _add_force_loop(builder, config, plant, robot, task, q0, controller, path_so
             seed=config.seed,
             delay_steps=config.sensor_delay_steps,
             tare_time=config.sensor_tare_time,
+            weld_reading=True,
         ),
     )
-    builder.Connect(
-        plant.get_reaction_forces_output_port(), sensor.get_input_port_reaction_forces()
-    )
+    builder.Connect(readings.get_output_port(0), sensor.get_input_port_weld_reading())
     builder.Connect(plant.get_state_output_port(robot), sensor.get_input_port_estimated_state())
     f_r = np.zeros(m)
     f_r[normal_axis] = config.force_reference

@@ -2,18 +2,18 @@
 
 `simulate` advances a built scenario's diagram from its default context (the
 start state is in it, so a plain ``Simulator(scenario.diagram)`` runs the
-same) with a Simulator monitor that checks, every `CHECK_INTERVAL` of
-simulated time, that the robot's state is still physically meaningful.
+same), pausing every `CHECK_INTERVAL` of simulated time to check that the
+robot's state is still physically meaningful.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 
 import numpy as np
-from pydrake.systems.analysis import Simulator, SimulatorStatus
-from pydrake.systems.framework import EventStatus
+from pydrake.systems.analysis import Simulator
 
 from drake_control.config import ScenarioConfig
 from drake_control.errors import InputError, SimulationDiverged
@@ -80,6 +80,25 @@ class HealthCheck:
         return None
 
 
+def _pauses(duration: float, progress_interval: float | None):
+    """Yields (t, check, report): where `simulate` stops the Simulator, in order,
+    to check the robot's health (every CHECK_INTERVAL) and to report progress
+    (every `progress_interval`, if given), and the end, where both happen.
+
+    Stopping between calls of AdvanceTo costs nothing per step, which a
+    Simulator monitor (a Python call every step) would.
+    """
+    times = {}
+    for interval, kind in ((CHECK_INTERVAL, 0), (progress_interval, 1)):
+        if not interval:
+            continue
+        for k in range(1, math.ceil(duration / interval - 1e-9)):
+            times.setdefault(round(k * interval, 12), [False, False])[kind] = True
+    times[duration] = [True, bool(progress_interval)]
+    for t in sorted(times):
+        yield (t, *times[t])
+
+
 def simulate(
     config_or_scenario: ScenarioConfig | Scenario,
     *,
@@ -121,29 +140,19 @@ def simulate(
     if realtime:
         simulator.set_target_realtime_rate(1.0)
     check = HealthCheck(scenario)
-    start = time.perf_counter()
-    due = {"check": CHECK_INTERVAL, "report": progress_interval}
-
-    def report(t: float):
-        elapsed = time.perf_counter() - start
-        progress(t, config.duration, t / elapsed if elapsed > 0 else float("inf"))
-
-    def monitor(root_context) -> EventStatus:
-        t = root_context.get_time()
-        if t >= due["check"] - 1e-12:
-            due["check"] += CHECK_INTERVAL
-            problem = check(root_context)
-            if problem:
-                return EventStatus.ReachedTermination(None, problem)
-        if progress is not None and t >= due["report"] - 1e-12:
-            due["report"] += progress_interval
-            report(t)
-        return EventStatus.DidNothing()
-
-    simulator.set_monitor(monitor)
     simulator.Initialize()
+    start = time.perf_counter()
+    problem = None
+    pauses = _pauses(config.duration, progress_interval if progress else None)
     try:
-        status = simulator.AdvanceTo(config.duration)
+        for t, checked, reported in pauses:
+            simulator.AdvanceTo(t)
+            problem = check(context) if checked else None
+            if problem:
+                break
+            if reported:
+                elapsed = time.perf_counter() - start
+                progress(t, config.duration, t / elapsed if elapsed > 0 else float("inf"))
     except (InputError, RuntimeError) as error:
         problem = check(context)
         if problem is None and isinstance(error, InputError):
@@ -152,9 +161,7 @@ def simulate(
         raise SimulationDiverged(
             f"{label} near t = {context.get_time():.3f} s: {problem}"
         ) from error
-    if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
-        raise SimulationDiverged(f"{label}: {status.message()}")
-    if progress is not None and due["report"] - progress_interval < config.duration - 1e-12:
-        report(config.duration)
+    if problem:
+        raise SimulationDiverged(f"{label}: {problem}")
     wall_time = time.perf_counter() - start
     return make_result(scenario, simulator.get_context(), wall_time)

@@ -10,7 +10,7 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import Adder, LinearSystem
+from pydrake.systems.primitives import Adder, LinearSystem, PassThrough
 
 from drake_control.controller_base import (
     as_gain,
@@ -67,7 +67,7 @@ class WristForceSensor(Diagram):
 
         name: WristForceSensor
         input_ports:
-        - reaction_forces
+        - reaction_forces (weld_reading with weld_reading=True)
         - estimated_state
         output_ports:
         - measured_force
@@ -87,6 +87,9 @@ class WristForceSensor(Diagram):
         seed: the noise seed.
         delay_steps: extra delay of the reading, in periods (0: none).
         tare_time: time [s] of the tare, or None for no tare.
+        weld_reading: take the weld's reading ([torque; force] in Jc, 6) on
+            an input ``weld_reading`` instead of ``reaction_forces``, from a
+            `WeldReaction` shared with other readers (one read per step).
     """
 
     def __init__(
@@ -101,6 +104,7 @@ class WristForceSensor(Diagram):
         seed: int = 0,
         delay_steps: int = 0,
         tare_time: float | None = None,
+        weld_reading: bool = False,
     ):
         super().__init__()
         if plant.time_step() > 0 and plant.has_sampled_output_ports():
@@ -126,12 +130,6 @@ class WristForceSensor(Diagram):
         self.tare_time = tare_time
 
         builder = DiagramBuilder()
-        joint = (
-            plant.GetJointByName(SENSOR_JOINT)
-            if robot_instance is None
-            else sensor_joint(plant, robot_instance)
-        )
-        weld = builder.AddNamedSystem("weld", WeldReaction(plant, joint))
         output = builder.AddNamedSystem("output", SensorOutput(task, tare_time))
         q_default = (
             plant.GetDefaultPositions()
@@ -139,7 +137,18 @@ class WristForceSensor(Diagram):
             else plant.GetDefaultPositions(robot_instance)
         )
         hold = builder.AddNamedSystem("hold", self._hold(output.rest_reading(q_default)))
-        reading = weld.get_output_port()
+        if weld_reading:
+            reading = builder.AddNamedSystem("weld_reading", PassThrough(6)).get_output_port()
+            builder.ExportInput(reading.get_system().get_input_port(), "weld_reading")
+        else:
+            joint = (
+                plant.GetJointByName(SENSOR_JOINT)
+                if robot_instance is None
+                else sensor_joint(plant, robot_instance)
+            )
+            weld = builder.AddNamedSystem("weld", WeldReaction(plant, joint))
+            builder.ExportInput(weld.get_input_port(), "reaction_forces")
+            reading = weld.get_output_port()
         if self.noise_stddev > 0:
             noise = builder.AddNamedSystem(
                 "noise", SeededNoise(6, self.period, self.noise_stddev, self.seed)
@@ -150,7 +159,6 @@ class WristForceSensor(Diagram):
             reading = total.get_output_port()
         builder.Connect(reading, hold.get_input_port())
         builder.Connect(hold.get_output_port(), output.get_input_port_reading())
-        builder.ExportInput(weld.get_input_port(), "reaction_forces")
         builder.ExportInput(output.get_input_port_estimated_state(), "estimated_state")
         builder.ExportOutput(output.get_output_port_measured_force(), "measured_force")
         builder.ExportOutput(output.get_output_port_wrench(), "wrench")
@@ -176,6 +184,9 @@ class WristForceSensor(Diagram):
     def get_input_port_reaction_forces(self):
         return self.GetInputPort("reaction_forces")
 
+    def get_input_port_weld_reading(self):
+        return self.GetInputPort("weld_reading")
+
     def get_input_port_estimated_state(self):
         return self.GetInputPort("estimated_state")
 
@@ -187,7 +198,12 @@ class WristForceSensor(Diagram):
 
 
 class WeldReaction(LeafSystem):
-    """The reaction force of one joint of a plant, [torque; force] in its child frame Jc.
+    """The reaction forces of joints of a plant, [torque; force] of each in its child frame Jc.
+
+    One read of the plant's reaction forces serves every joint given: the
+    wrist sensor's weld and the wall's weld (the ground truth) share one in
+    the force scenarios. Each read converts all of the plant's reaction
+    forces to Python, the largest fixed cost of a sensor in the loop.
 
     .. pydrake_system::
 
@@ -196,19 +212,26 @@ class WeldReaction(LeafSystem):
         - reaction_forces
         output_ports:
         - reading
+
+    Args:
+        plant: the plant (finalized).
+        joints: a joint of `plant`, or a sequence of them; `reading` stacks
+            their [torque; force] in that order (6 each).
     """
 
-    def __init__(self, plant: MultibodyPlant, joint):
+    def __init__(self, plant: MultibodyPlant, joints):
         super().__init__()
+        joints = list(joints) if isinstance(joints, (list, tuple)) else [joints]
         # The port is indexed by the joint's ordinal, its rank among the
         # plant's joints: the index where no joint was removed (a locked one).
-        self._index = [int(j) for j in plant.GetJointIndices()].index(int(joint.index()))
+        ordinals = [int(j) for j in plant.GetJointIndices()]
+        self._indices = [ordinals.index(int(joint.index())) for joint in joints]
         self._input = self.DeclareAbstractInputPort(
             "reaction_forces", plant.get_reaction_forces_output_port().Allocate()
         )
         self._output = self.DeclareVectorOutputPort(
             "reading",
-            6,
+            6 * len(joints),
             weak_callback(self._CalcReading),
             prerequisites_of_calc={self.input_port_ticket(self._input.get_index())},
         )
@@ -220,7 +243,11 @@ class WeldReaction(LeafSystem):
         return self._output
 
     def _CalcReading(self, context: Context, output: BasicVector):
-        output.SetFromVector(self._input.Eval(context)[self._index].get_coeffs())
+        forces = self._input.Eval(context)
+        if len(self._indices) == 1:
+            output.SetFromVector(forces[self._indices[0]].get_coeffs())
+        else:
+            output.SetFromVector(np.concatenate([forces[i].get_coeffs() for i in self._indices]))
 
 
 class SeededNoise(LeafSystem):
