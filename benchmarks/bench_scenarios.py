@@ -134,9 +134,16 @@ def bench_scenario(name: str, settings: Settings, force: bool = False, **config_
     eval_us = us_per_eval(scenario.controller, inputs, settings.eval_calls)
     floor = {}
     if force:
+        inputs["weld_reading"] = np.zeros(6)
+        sensor_us = us_per_eval(
+            scenario.sensor, inputs, settings.eval_calls, output="measured_force"
+        )
         floor = {
             "plant_weld_read_median_s": median(times["plant_weld_read"]),
             "plant_weld_read_ratio": median(times["plant_weld_read"]) / plant,
+            "sensor_us_per_eval": sensor_us,
+            "controller_in_plants": eval_us * steps * 1e-6 / plant,
+            "sensor_output_in_plants": sensor_us * steps * 1e-6 / plant,
         }
     return {
         **floor,
@@ -200,10 +207,16 @@ def print_scenarios(title: str, results: dict, force: bool):
             f"{r['simulate_call_s']:.2f} s"
         )
         if "plant_weld_read_ratio" in r:
+            parts = ("plant_weld_read_ratio", "controller_in_plants", "sensor_output_in_plants")
+            rest = r["ratio_to_plant"] - sum(r[part] for part in parts)
             print(
-                f"    floor: the plant alone + the loop's one Python read of the reaction "
-                f"forces (sensor weld and wall weld, logged): {r['plant_weld_read_ratio']:.2f} "
-                f"plants; the closed loop: {r['ratio_to_plant']:.2f} plants"
+                f"    in plants: the closed loop {r['ratio_to_plant']:.2f} = the plant alone with "
+                f"the loop's one Python read of the reaction forces (sensor weld and wall "
+                f"weld, logged) {r['plant_weld_read_ratio']:.2f} + the controller's "
+                f"evaluations {r['controller_in_plants']:.2f} + the sensor output's "
+                f"({r['sensor_us_per_eval']:.0f} us/eval) {r['sensor_output_in_plants']:.2f} "
+                f"+ the rest (the diagram's C++ references, admittance and loggers, its "
+                f"events and caches) {rest:.2f}"
             )
         share = r["make_result_share"]
         print(

@@ -226,14 +226,17 @@ def actuation_on(system, values: dict[str, np.ndarray]) -> np.ndarray:
     return np.array(output_port_actuation(system).Eval(context))
 
 
-def us_per_eval(system, values: dict[str, np.ndarray], calls: int, batches: int = 5) -> float:
-    """The time of one actuation evaluation [us] on fixed inputs, with caching
-    disabled so that every Eval recomputes: the best of `batches` batches of
-    `calls` (as timeit does: other load on the machine only adds time)."""
+def us_per_eval(
+    system, values: dict[str, np.ndarray], calls: int, batches: int = 5, output: str | None = None
+) -> float:
+    """The time of one evaluation [us] of the actuation (or of the output named
+    `output`) on fixed inputs, with caching disabled so that every Eval
+    recomputes: the best of `batches` batches of `calls` (as timeit does:
+    other load on the machine only adds time)."""
     context = system.CreateDefaultContext()
     fix_inputs(system, context, values)
     context.DisableCaching()
-    port = output_port_actuation(system)
+    port = output_port_actuation(system) if output is None else system.GetOutputPort(output)
     port.Eval(context)
     per_call = []
     for _ in range(batches):

@@ -316,9 +316,18 @@ class TaskSpace:
         Position components are the world force [N]; angle components are
         E^T times the world torque, so that J^T f is the joint torque.
         """
+        R_WE = (
+            self._frame.CalcRotationMatrixInWorld(context).matrix() if self._uses_angles else None
+        )
+        return self.task_force_at(R_WE, force_W, torque_W)
+
+    def task_force_at(
+        self, R_WE: np.ndarray | None, force_W: np.ndarray, torque_W: np.ndarray
+    ) -> np.ndarray:
+        """`task_force` where the frame's rotation in world is `R_WE` (3 x 3; only
+        read if x has angle components)."""
         if self._uses_angles:
-            R = self._frame.CalcRotationMatrixInWorld(context).matrix().tolist()
-            angles = _angles_of_rows(R, self.singularity_tolerance)
+            angles = _angles_of_rows(R_WE.tolist(), self.singularity_tolerance)
             f = np.concatenate((force_W, angle_rate_matrix(angles).T @ torque_W))
         else:
             f = np.array(force_W, dtype=float)

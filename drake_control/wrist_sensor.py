@@ -315,6 +315,9 @@ class SensorOutput(LeafSystem):
         X_JcTip = model.GetFrameByName(task.frame_name).CalcPose(
             self._model_context, self._sensor_frame
         )
+        # The tip is on the tool too: R_WTip = R_WJc R_JcTip, without a second
+        # kinematics query per step.
+        self._R_JcTip = X_JcTip.rotation().matrix()
         p_JcCm = (
             tool.body_frame()
             .CalcPose(self._model_context, self._sensor_frame)
@@ -379,23 +382,24 @@ class SensorOutput(LeafSystem):
             self._weight_W @ R_WJc
         ), R_WJc
 
-    def _environment_wrench(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
-        """Returns (torque_W, force_W) that the tool exerts on the environment, at the tip."""
+    def _environment_wrench(self, context: Context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Returns (torque_W, force_W) that the tool exerts on the environment, at the
+        tip, and the tip's rotation R_WTip."""
         wrench_Jc, R_WJc = self._tip_wrench_Jc(context)
         if self._has_tare:  # else the zero stays 0
             wrench_Jc = wrench_Jc - context.get_discrete_state(self._tare).get_value()
         torque_W, force_W = wrench_Jc.reshape(2, 3) @ R_WJc.T
-        return torque_W, force_W
+        return torque_W, force_W, R_WJc @ self._R_JcTip
 
     def _CalcMeasuredForce(self, context: Context, output: BasicVector):
         def reading():
-            torque_W, force_W = self._environment_wrench(context)
-            return self.task.task_force(self._model_context, force_W, torque_W)
+            torque_W, force_W, R_WTip = self._environment_wrench(context)
+            return self.task.task_force_at(R_WTip, force_W, torque_W)
 
         output.SetFromVector(check_finite(self, context, "the measured force", reading))
 
     def _CalcWrench(self, context: Context, output: BasicVector):
-        torque_W, force_W = self._environment_wrench(context)
+        torque_W, force_W, _ = self._environment_wrench(context)
         output.SetFromVector(np.concatenate([torque_W, force_W]))
 
     def _Tare(self, context: Context, discrete_state):

@@ -335,3 +335,39 @@ def test_the_logged_contact_force_is_that_of_the_contact_results(robot, controll
         logged = wall_force.get_output_port().Eval(wall_force.GetMyContextFromRoot(context))
         assert truth[0] > 5.0, "in contact"
         np.testing.assert_allclose(logged, truth, rtol=0, atol=1e-9)
+
+
+def test_the_sensor_and_the_ground_truth_share_one_reaction_read(robot):
+    """In the force scenarios one WeldReaction reads the plant's reaction forces
+    for both the wrist sensor's weld and the wall's (each read converts all of
+    them to Python); its reading stacks exactly the two single-joint readings."""
+    from pydrake.systems.analysis import Simulator
+
+    from drake_control import build_scenario
+    from drake_control.ground_truth import wall_weld
+    from drake_control.models import sensor_joint
+    from drake_control.wrist_sensor import WeldReaction
+
+    scenario = build_scenario(load_scenario("force-parallel", robot=robot, duration=1.0))
+    diagram, plant = scenario.diagram, scenario.plant
+    reaction = (plant, plant.get_reaction_forces_output_port().get_index())
+    readers = [
+        system for (system, _), source in diagram.connection_map().items() if source == reaction
+    ]
+    assert [r.get_name() for r in readers] == ["weld_reactions"]
+
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(1.0)
+    plant_context = plant.GetMyContextFromRoot(simulator.get_context())
+    forces = plant.get_reaction_forces_output_port().Eval(plant_context)
+    shared = (
+        readers[0].get_output_port().Eval(readers[0].GetMyContextFromRoot(simulator.get_context()))
+    )
+    singles = []
+    for joint in (sensor_joint(plant, scenario.robot_instance), wall_weld(plant)):
+        single = WeldReaction(plant, joint)
+        context = single.CreateDefaultContext()
+        single.get_input_port().FixValue(context, forces)
+        singles.append(single.get_output_port().Eval(context))
+    assert np.abs(singles[1]).max() > 1.0, "the wall is pressed"
+    np.testing.assert_array_equal(shared, np.concatenate(singles))
