@@ -22,35 +22,29 @@ from drake_control import (
 # Section: growth in simulated time
 
 
-GROWTH_SETTLE = 4.0
-"""[s] of pressing before the growth timings start: the approach and the
-force transient are over by then, so every timed second does the same work."""
-
-
 def bench_growth(settings: Settings) -> dict:
     durations = settings.growth_durations
     longest = durations[-1]
+    settle = settings.growth_settle
     scenario = build_scenario(
-        load_scenario(
-            "force-parallel", robot=ROBOT, reference="press", duration=GROWTH_SETTLE + longest
-        )
+        load_scenario("force-parallel", robot=ROBOT, reference="press", duration=settle + longest)
     )
     chunk = longest / 16
     chunks: list[list[float]] = []
 
     def runner(T):
         def run():
-            """Presses for T s after GROWTH_SETTLE s; returns (wall, cpu) of those T s."""
+            """Presses for T s after `settle` s; returns (wall, cpu) of those T s."""
             simulator = Simulator(scenario.diagram)
             context = simulator.get_mutable_context()
             plant_context = scenario.plant.GetMyMutableContextFromRoot(context)
             scenario.plant.SetPositions(plant_context, scenario.robot_instance, scenario.q0)
             simulator.Initialize()
-            simulator.AdvanceTo(GROWTH_SETTLE)
+            simulator.AdvanceTo(settle)
             cpu, start = time.process_time(), time.perf_counter()
             marks = []
             for k in range(1, 17 if T == longest else 2):
-                simulator.AdvanceTo(GROWTH_SETTLE + (k * chunk if T == longest else T))
+                simulator.AdvanceTo(settle + (k * chunk if T == longest else T))
                 marks.append(time.perf_counter() - start)
             if T == longest:
                 chunks.append(list(np.diff([0.0] + marks)))
@@ -82,10 +76,7 @@ def bench_growth(settings: Settings) -> dict:
     index = np.arange(chunk_medians.size)
     trend = np.polyfit(index, chunk_medians, 1)[0] * index[-1] / chunk_medians.mean()
     return {
-        "scenario": (
-            f"force-parallel, reference 'press', timed after {GROWTH_SETTLE:g} s of pressing "
-            "(steady contact)"
-        ),
+        "scenario": (f"force-parallel, reference 'press', timed after {settle:g} s of pressing"),
         "simulated_s": list(durations),
         "wall_s": {str(T): times[T] for T in durations},
         "wall_median_s": w,

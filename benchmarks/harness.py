@@ -82,13 +82,17 @@ class Settings:
     """Simulated time of task and force scenarios; None: each scenario's default."""
     growth_durations: tuple[float, float, float]
     growth_repeats: int
+    growth_settle: float
+    """[s] of pressing before the growth timings start: in full mode the
+    approach and the force transient are over by then, so every timed second
+    does the same work."""
     memory_builds: int
     eval_calls: int
     """Evaluations per timing batch of the per-evaluation benchmark."""
 
 
-FULL = Settings("full", 21, 5, 4.0, None, (1.0, 4.0, 16.0), 5, 50, 2000)
-SMOKE = Settings("smoke", 2, 1, 0.5, 0.4, (0.2, 0.8, 3.2), 1, 10, 100)
+FULL = Settings("full", 21, 5, 4.0, None, (1.0, 4.0, 16.0), 5, 4.0, 50, 2000)
+SMOKE = Settings("smoke", 2, 1, 0.5, 0.4, (0.2, 0.8, 3.2), 1, 0.5, 10, 100)
 
 
 # --------------------------------------------------------------------------

@@ -24,6 +24,7 @@ POSITIVE_JOINT = (
     "ours_median_s",
     "drake_median_s",
     "ratio",
+    "ratio_to_python_floor",
     "cpu_ratio",
     "ours_us_per_eval",
     "drake_us_per_eval",
@@ -96,6 +97,10 @@ def test_times_and_ratios_are_positive(smoke):
             for key in POSITIVE_SCENARIO:
                 assert entry[key] > 0, (name, key)
             assert entry["breakdown"]["top"], name
+    for name, entry in results["force"].items():
+        for key in ("plant_weld_read_ratio", "controller_in_plants", "sensor_output_in_plants"):
+            assert entry[key] > 0, (name, key)
+        assert entry["plant_weld_read_ratio"] < entry["ratio_to_plant"], name
     growth = results["growth"]
     assert len(growth["wall_median_s"]) == 3
     assert all(w > 0 for w in growth["wall_median_s"])
@@ -115,8 +120,8 @@ def test_the_pairs_compare_identical_laws(smoke):
 def test_every_target_is_reported(smoke):
     stdout, document = smoke
     names = [t["name"] for t in document["targets"]]
-    # Joint pairs, the force real-time factors, make_result per scenario, growth,
-    # memory per build and per run of one build.
+    # Joint pairs against the one-crossing floor, the force loops in plants,
+    # make_result per scenario, growth, memory per build and per run of one build.
     assert len(names) == len(JOINT_PAIRS) + len(TASK_SCENARIOS) + 2 * len(FORCE_SCENARIOS) + 3
     for target in document["targets"]:
         assert isinstance(target["passed"], bool)

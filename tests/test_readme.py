@@ -17,7 +17,7 @@ def test_python_examples_run():
 
 
 def test_ci_runs_the_readme_test_command():
-    command = "python -m pytest -q"
+    command = "python -m pytest -q -n auto"
     assert f'pip install -e ".[test]" && {command}' in README
     assert f"\n{command}\n" in (ROOT / ".ci" / "run").read_text()
 
