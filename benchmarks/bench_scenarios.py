@@ -195,7 +195,7 @@ def print_scenarios(title: str, results: dict, force: bool):
         )
     print(
         "  loop: the scenario's diagram through simulate() (controller, references, sensor, "
-        "loggers, monitor); plant: the same scene driven open loop by the loop's recorded "
+        "loggers, health checks); plant: the same scene driven open loop by the loop's recorded "
         "actuation (replay deviation below); us/eval: one evaluation of the controller's "
         "actuation on fixed inputs."
     )

@@ -102,7 +102,7 @@ def check_finite(system: LeafSystem, context: Context, what: str, compute):
     """
     try:
         value = _quietly(compute)
-        if all_finite(value):
+        if math.isfinite(value.dot(value)) or all_finite(value):  # all_finite's test, inline
             return value
     except np.linalg.LinAlgError:
         pass
