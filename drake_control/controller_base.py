@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 import weakref
 
 import numpy as np
@@ -11,6 +12,18 @@ from pydrake.multibody.tree import MultibodyForces
 from pydrake.systems.framework import BasicVector, Context, InputPort, LeafSystem, PortDataType
 
 from drake_control.errors import InputError
+
+# A non-finite input makes numpy warn ("invalid value encountered in matmul")
+# in the library's arithmetic on its way to `check_finite`'s error, which
+# names that input: those warnings say nothing more. Filtered for this
+# package's modules only, once: entering np.errstate on every evaluation cost
+# a tenth of a joint law's closed loop.
+warnings.filterwarnings(
+    "ignore",
+    message=r"(invalid value|overflow|divide by zero) encountered",
+    category=RuntimeWarning,
+    module=r"drake_control(\.|$)",
+)
 
 
 def weak_callback(method):
@@ -85,23 +98,15 @@ def raise_for_non_finite_inputs(system: LeafSystem, context: Context):
             )
 
 
-@np.errstate(invalid="ignore", over="ignore", divide="ignore")
-def _quietly(compute):
-    """Returns compute() without numpy's floating-point warnings: a non-finite
-    input makes the arithmetic warn, and `check_finite`'s error says which.
-    (As a decorator, np.errstate makes its settings once, not on every call.)"""
-    return compute()
-
-
-def check_finite(system: LeafSystem, context: Context, what: str, compute):
-    """Returns compute() if it is finite; else raises ValueError saying why.
+def check_finite(system: LeafSystem, context: Context, what: str, compute, *args):
+    """Returns compute(*args) if it is finite; else raises ValueError saying why.
 
     One check of the result per evaluation, instead of one per input: only
     when the result is not finite (or the linear algebra failed on it) are
     the inputs searched for the non-finite one, which the error then names.
     """
     try:
-        value = _quietly(compute)
+        value = compute(*args)
         if math.isfinite(value.dot(value)) or all_finite(value):  # all_finite's test, inline
             return value
     except np.linalg.LinAlgError:
@@ -224,7 +229,7 @@ class ModelBasedController(LeafSystem):
         return self._model.CalcInverseDynamics(self._model_context, vdot, self._forces)
 
     def _CalcActuation(self, context: Context, output: BasicVector):
-        tau = check_finite(self, context, "the actuation", lambda: self._calc_actuation(context))
+        tau = check_finite(self, context, "the actuation", self._calc_actuation, context)
         B_T = self._actuation_from_generalized
         output.set_value(tau if B_T is None else B_T @ tau)
 

@@ -392,11 +392,14 @@ class SensorOutput(LeafSystem):
         return torque_W, force_W, R_WJc @ self._R_JcTip
 
     def _CalcMeasuredForce(self, context: Context, output: BasicVector):
-        def reading():
-            torque_W, force_W, R_WTip = self._environment_wrench(context)
-            return self.task.task_force_at(R_WTip, force_W, torque_W)
+        output.SetFromVector(
+            check_finite(self, context, "the measured force", self._force, context)
+        )
 
-        output.SetFromVector(check_finite(self, context, "the measured force", reading))
+    def _force(self, context: Context) -> np.ndarray:
+        """The task force f (m) that the tool exerts on the environment."""
+        torque_W, force_W, R_WTip = self._environment_wrench(context)
+        return self.task.task_force_at(R_WTip, force_W, torque_W)
 
     def _CalcWrench(self, context: Context, output: BasicVector):
         torque_W, force_W, _ = self._environment_wrench(context)
