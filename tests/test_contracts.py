@@ -62,11 +62,12 @@ def _assert_identical(a, b):
         assert np.array_equal(value, b.signals()[key]), key
 
 
-MOVING = {"joint": 0.8, "task": 0.8, "force": 0.6}
+MOVING = {"joint": 0.8, "task": 0.8, "force": 0.45}
 """[s] by which each family's reference has moved (joint and task motions start
-at 0.5 s) or its tool has touched the wall (force, with the wall of `NEAR`)."""
+at 0.5 s) or its tool has pressed the wall (force, with the wall of `NEAR`:
+by 0.45 s about 10 N, in contact over a third of the run)."""
 NEAR = WallConfig(offset=-0.022)
-"""The wall 3 mm before the tool's start: contact within half a second."""
+"""The wall 3 mm before the tool's start: contact at 0.29 s."""
 
 
 def _moving_run(name, robot, **kwargs):
