@@ -93,7 +93,7 @@ def _controller_inputs(scenario) -> dict[str, np.ndarray]:
     }
 
 
-def bench_scenario(name: str, settings: Settings, force: bool = False, **config_overrides) -> dict:
+def bench_scenario(name: str, settings: Settings, **config_overrides) -> dict:
     overrides = {"robot": ROBOT, **config_overrides}
     if settings.scenario_duration is not None:
         overrides["duration"] = settings.scenario_duration
@@ -119,6 +119,7 @@ def bench_scenario(name: str, settings: Settings, force: bool = False, **config_
     replay = _replay_loop(scenario, result.actuation, shift)
     deviation = _replay_deviation(replay, scenario, result, duration)
 
+    force = scenario.sensor is not None  # a force scenario: its weld-read floor too
     candidates = {"closed_loop": lambda: fast_simulate(scenario)}
     loops = {"plant_alone": replay}
     if force:

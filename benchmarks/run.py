@@ -213,9 +213,7 @@ def main(argv: list[str] | None = None) -> int:
         results["task"] = {name: bench_scenario(name, settings) for name in TASK_SCENARIOS}
         print_scenarios("Task space: closed loop vs the plant alone", results["task"], False)
     if "force" in sections:
-        results["force"] = {
-            name: bench_scenario(name, settings, force=True) for name in FORCE_SCENARIOS
-        }
+        results["force"] = {name: bench_scenario(name, settings) for name in FORCE_SCENARIOS}
         print_scenarios("Force control (contact)", results["force"], True)
         if settings.mode == "full":
             # For information (not a target): the same scenario at 500 Hz, the

@@ -127,19 +127,17 @@ def eval_state_into(
     port: InputPort,
     model: MultibodyPlant,
     model_context: Context,
-    continuous: bool | None = None,
+    continuous: bool,
 ) -> np.ndarray:
     """Returns x = [q; v] of `system`'s input `port`, set into `model_context`.
 
     A non-finite x is set too (it makes the result non-finite, which the
     result's check reports), except into a discrete model, whose
     SetPositionsAndVelocities would abort the process on it: then it raises
-    the ValueError naming the port. `continuous` (whether `model` is; asked
-    of it if None) saves a call per step.
+    the ValueError naming the port. `continuous` says whether `model` is
+    (the caller asks it once, not every step).
     """
     x = port.Eval(context)
-    if continuous is None:
-        continuous = model.time_step() == 0.0
     if continuous:  # [q; v] is the whole state of a continuous model
         model_context.SetContinuousState(x)
     else:
