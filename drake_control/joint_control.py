@@ -6,12 +6,7 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Context, InputPort
 
-from drake_control.controller_base import (
-    ModelBasedController,
-    all_finite,
-    as_gain,
-    raise_for_non_finite_inputs,
-)
+from drake_control.controller_base import ModelBasedController, as_gain
 
 
 class _JointController(ModelBasedController):
@@ -27,6 +22,7 @@ class _JointController(ModelBasedController):
         self._gains = np.hstack([np.diag(as_gain("kp", kp, n)), np.diag(as_gain("kd", kd, n))])
         self._gains.flags.writeable = False
         self._desired_state = self.DeclareVectorInputPort("desired_state", 2 * n)
+        self._positions_only = np.concatenate([np.ones(n), np.zeros(n)])  # [q_r; v_r] -> [q_r; 0]
 
     @property
     def kp(self) -> np.ndarray:
@@ -40,14 +36,16 @@ class _JointController(ModelBasedController):
         return self._desired_state
 
     def _state_error(self, context: Context, x: np.ndarray, use_reference_velocity: bool):
-        """Returns [q_r - q; v_r - v], or [q_r - q; -v] (v_r checked, unused)."""
+        """Returns [q_r - q; v_r - v], or [q_r - q; -v].
+
+        v_r is unused in the second form, yet a non-finite v_r still makes
+        the error non-finite (0 times it is NaN), which the actuation's
+        check then reports naming ``desired_state``.
+        """
         x_r = self._desired_state.Eval(context)
-        e = x_r - x
-        if not use_reference_velocity:
-            if not all_finite(x_r):
-                raise_for_non_finite_inputs(self, context)
-            e[self._n :] = -x[self._n :]
-        return e
+        if use_reference_velocity:
+            return x_r - x
+        return x_r * self._positions_only - x
 
 
 class JointPdController(_JointController):

@@ -18,7 +18,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import FrameIndex, JacobianWrtVariable
 from pydrake.systems.framework import Context
 
-from drake_control import inverse_kinematics
+from drake_control import inverse_kinematics, vector3
 from drake_control.batch_kinematics import JointChain
 from drake_control.errors import InputError
 
@@ -80,9 +80,13 @@ def rotation_from_angles(angles: Sequence[float]) -> RotationMatrix:
 
 def angle_rate_matrix(angles: Sequence[float]) -> np.ndarray:
     """Returns E with w_W = E [phi', theta', psi'] (angular velocity in world)."""
-    phi, theta = float(angles[0]), float(angles[1])
+    return np.array(_angle_rate_rows(float(angles[0]), float(angles[1])))
+
+
+def _angle_rate_rows(phi: float, theta: float) -> list[list[float]]:
+    """`angle_rate_matrix` as rows of Python floats."""
     cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
-    return np.array([[0.0, -sf, cf * ct], [0.0, cf, sf * ct], [1.0, 0.0, -st]])
+    return [[0.0, -sf, cf * ct], [0.0, cf, sf * ct], [1.0, 0.0, -st]]
 
 
 def _pose_rate_map(phi: float, theta: float) -> np.ndarray:
@@ -317,18 +321,20 @@ class TaskSpace:
         E^T times the world torque, so that J^T f is the joint torque.
         """
         R_WE = (
-            self._frame.CalcRotationMatrixInWorld(context).matrix() if self._uses_angles else None
+            self._frame.CalcRotationMatrixInWorld(context).matrix().tolist()
+            if self._uses_angles
+            else None
         )
         return self.task_force_at(R_WE, force_W, torque_W)
 
     def task_force_at(
-        self, R_WE: np.ndarray | None, force_W: np.ndarray, torque_W: np.ndarray
+        self, R_WE: Sequence[Sequence[float]] | None, force_W: Sequence[float], torque_W
     ) -> np.ndarray:
-        """`task_force` where the frame's rotation in world is `R_WE` (3 x 3; only
-        read if x has angle components)."""
+        """`task_force` where the frame's rotation in world has the rows `R_WE`
+        (only read if x has angle components)."""
         if self._uses_angles:
-            angles = _angles_of_rows(R_WE.tolist(), self.singularity_tolerance)
-            f = np.concatenate((force_W, angle_rate_matrix(angles).T @ torque_W))
+            phi, theta, _ = _angles_of_rows(R_WE, self.singularity_tolerance)
+            f = np.array([*force_W, *vector3.rotate_back(_angle_rate_rows(phi, theta), torque_W)])
         else:
             f = np.array(force_W, dtype=float)
         return f[self._rows] if self._selects else f

@@ -12,6 +12,7 @@ from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Adder, LinearSystem, PassThrough
 
+from drake_control import vector3
 from drake_control.controller_base import (
     as_gain,
     check_finite,
@@ -25,11 +26,6 @@ from drake_control.models import SENSOR_JOINT, sensor_joint
 
 _NEVER = 1e300
 """[s] The period of the tare's one-shot event (it fires once, at tare_time)."""
-
-
-def _skew(p: np.ndarray) -> np.ndarray:
-    """Returns the matrix [p]x with [p]x b = p x b."""
-    return np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
 
 
 class WristForceSensor(Diagram):
@@ -284,11 +280,13 @@ class SensorOutput(LeafSystem):
     """The held weld reading as the wrench the tool exerts on the environment.
 
     The tool is rigid: its tip, its centre of mass and the sensor frame Jc
-    keep fixed offsets in Jc, so the wrench at the tip is a constant 6x6 map
-    of the reading plus a 6x3 map of the weight, both in Jc, then one
+    keep fixed offsets in Jc, so the wrench at the tip is the reading
+    [torque; force] shifted to the tip plus the weight's, in Jc, then one
     rotation to world at the estimated pose; the task force f follows from
-    `TaskSpace.task_force`. With `tare_time`, the wrench reported at that
+    `TaskSpace.task_force_at`. With `tare_time`, the wrench reported at that
     time becomes the zero (a one-shot event: before it, nothing changes).
+    The arithmetic is on Python floats (`drake_control.vector3`): it runs
+    every step, where numpy's per-call cost would exceed it.
 
     .. pydrake_system::
 
@@ -309,7 +307,7 @@ class SensorOutput(LeafSystem):
         self._sensor_frame = sensor_joint.frame_on_child()
         tool = sensor_joint.child_body()
         tool_inertia = tool.default_spatial_inertia()
-        self._weight_W = tool_inertia.get_mass() * model.gravity_field().gravity_vector()
+        self._weight_W = (tool_inertia.get_mass() * model.gravity_field().gravity_vector()).tolist()
         self._model_context = model.CreateDefaultContext()
         self._continuous = model.time_step() == 0.0
         X_JcTip = model.GetFrameByName(task.frame_name).CalcPose(
@@ -317,19 +315,15 @@ class SensorOutput(LeafSystem):
         )
         # The tip is on the tool too: R_WTip = R_WJc R_JcTip, without a second
         # kinematics query per step.
-        self._R_JcTip = X_JcTip.rotation().matrix()
+        self._R_JcTip = X_JcTip.rotation().matrix().tolist()
         p_JcCm = (
             tool.body_frame()
             .CalcPose(self._model_context, self._sensor_frame)
             .multiply(tool_inertia.get_com())
         )
-        p_TipJc, p_TipCm = -X_JcTip.translation(), p_JcCm - X_JcTip.translation()
-        # [torque; force] at the tip = _reaction_to_tip [torque; force] at Jc
-        # + _weight_to_tip weight (all in Jc): torque + p x force, force.
-        self._reaction_to_tip = np.block(
-            [[np.eye(3), _skew(p_TipJc)], [np.zeros((3, 3)), np.eye(3)]]
-        )
-        self._weight_to_tip = np.vstack([_skew(p_TipCm), np.eye(3)])
+        # Offsets in Jc from the tip to Jc and to the tool's centre of mass.
+        self._p_TipJc = (-X_JcTip.translation()).tolist()
+        self._p_TipCm = (p_JcCm - X_JcTip.translation()).tolist()
         self._reading = self.DeclareVectorInputPort("reading", 6)
         self._estimated_state = self.DeclareVectorInputPort(
             "estimated_state", 2 * model.num_velocities()
@@ -363,33 +357,58 @@ class SensorOutput(LeafSystem):
 
     def rest_reading(self, q) -> np.ndarray:
         """The weld's reading [torque; force] in Jc of the tool at rest in free space
-        at configuration `q`: it holds the tool's weight."""
+        at configuration `q`: it holds the tool's weight, so the tip's wrench is zero."""
         self.task.model.SetPositions(self._model_context, q)
         R_WJc = self._sensor_frame.CalcRotationMatrixInWorld(self._model_context).matrix()
-        return -np.linalg.solve(
-            self._reaction_to_tip, self._weight_to_tip @ (self._weight_W @ R_WJc)
-        )
+        weight = vector3.rotate_back(R_WJc.tolist(), self._weight_W)
+        force = [-w for w in weight]
+        torque = [
+            -a - b
+            for a, b in zip(
+                vector3.cross(self._p_TipJc, force),
+                vector3.cross(self._p_TipCm, weight),
+                strict=True,
+            )
+        ]
+        return np.array(torque + force)
 
-    def _tip_wrench_Jc(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
-        """Returns ([torque; force] at the tip in Jc before the tare, R_WJc)."""
-        model = self.task.model
+    def _tip_wrench_Jc(self, context: Context) -> tuple[list[float], list[list[float]]]:
+        """Returns ([torque; force] at the tip in Jc before the tare, the rows of R_WJc)."""
         eval_state_into(
-            self, context, self._estimated_state, model, self._model_context, self._continuous
+            self,
+            context,
+            self._estimated_state,
+            self.task.model,
+            self._model_context,
+            self._continuous,
         )
-        R_WJc = self._sensor_frame.CalcRotationMatrixInWorld(self._model_context).matrix()
-        reading = self._reading.Eval(context)
-        return self._reaction_to_tip @ reading + self._weight_to_tip @ (
-            self._weight_W @ R_WJc
-        ), R_WJc
+        R_WJc = self._sensor_frame.CalcRotationMatrixInWorld(self._model_context).matrix().tolist()
+        reading = self._reading.Eval(context).tolist()
+        torque, force = reading[:3], reading[3:]
+        weight = vector3.rotate_back(R_WJc, self._weight_W)  # in Jc
+        # Shifted to the tip: torque + p_TipJc x force + p_TipCm x weight, force + weight.
+        shift, lever = vector3.cross(self._p_TipJc, force), vector3.cross(self._p_TipCm, weight)
+        return [
+            torque[0] + shift[0] + lever[0],
+            torque[1] + shift[1] + lever[1],
+            torque[2] + shift[2] + lever[2],
+            force[0] + weight[0],
+            force[1] + weight[1],
+            force[2] + weight[2],
+        ], R_WJc
 
-    def _environment_wrench(self, context: Context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _environment_wrench(self, context: Context):
         """Returns (torque_W, force_W) that the tool exerts on the environment, at the
-        tip, and the tip's rotation R_WTip."""
+        tip, and the rows of the tip's rotation R_WTip."""
         wrench_Jc, R_WJc = self._tip_wrench_Jc(context)
         if self._has_tare:  # else the zero stays 0
-            wrench_Jc = wrench_Jc - context.get_discrete_state(self._tare).get_value()
-        torque_W, force_W = wrench_Jc.reshape(2, 3) @ R_WJc.T
-        return torque_W, force_W, R_WJc @ self._R_JcTip
+            zero = context.get_discrete_state(self._tare).get_value().tolist()
+            wrench_Jc = [w - z for w, z in zip(wrench_Jc, zero, strict=True)]
+        return (
+            vector3.rotate(R_WJc, wrench_Jc[:3]),
+            vector3.rotate(R_WJc, wrench_Jc[3:]),
+            vector3.compose(R_WJc, self._R_JcTip),
+        )
 
     def _CalcMeasuredForce(self, context: Context, output: BasicVector):
         output.SetFromVector(
@@ -403,7 +422,7 @@ class SensorOutput(LeafSystem):
 
     def _CalcWrench(self, context: Context, output: BasicVector):
         torque_W, force_W, _ = self._environment_wrench(context)
-        output.SetFromVector(np.concatenate([torque_W, force_W]))
+        output.SetFromVector(torque_W + force_W)
 
     def _Tare(self, context: Context, discrete_state):
         discrete_state.set_value(self._tare, self._tip_wrench_Jc(context)[0])

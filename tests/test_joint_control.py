@@ -218,6 +218,20 @@ def test_non_finite_input_is_an_error_naming_system_and_port():
         _actuation(controller, x, x_r, np.zeros(2))
 
 
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_an_unused_non_finite_reference_velocity_is_still_an_error(bad):
+    """7.2 and 7.7 do not use v_r, yet a non-finite v_r is refused naming the port."""
+    model = controller_model("planar2")
+    x_r = np.array([0.1, 0.2, 0.0, bad])
+    for controller in (
+        JointPdController(model, 100.0, 10.0),
+        JointPdGravityController(model, 100.0, 10.0),
+    ):
+        controller.set_name("law")
+        with pytest.raises(ValueError, match="law: input port 'desired_state' is not finite"):
+            _actuation(controller, np.zeros(4), x_r)
+
+
 def test_a_model_must_be_finalized_and_fully_actuated():
     from pydrake.multibody.plant import MultibodyPlant
 
