@@ -7,6 +7,7 @@ machines.
 
 import json
 import math
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -126,3 +127,35 @@ def test_every_target_is_reported(smoke):
     for target in document["targets"]:
         assert isinstance(target["passed"], bool)
         assert ("[PASS] " + target["name"]) in stdout or ("[FAIL] " + target["name"]) in stdout
+
+
+@pytest.mark.skipif(
+    shutil.which("valgrind") is None or shutil.which("callgrind_annotate") is None,
+    reason="needs valgrind (Debian's package)",
+)
+def test_instruction_counts_are_split_by_place_without_loss(tmp_path):
+    """benchmarks/instructions.py's reading of a callgrind file: every instruction
+    of a small Python program lands in one place, most in the interpreter."""
+    sys.path.insert(0, str(BENCHMARK.parent))
+    try:
+        import instructions
+    finally:
+        sys.path.remove(str(BENCHMARK.parent))
+    out_file = tmp_path / "callgrind.out"
+    subprocess.run(
+        [
+            "valgrind",
+            "--tool=callgrind",
+            f"--callgrind-out-file={out_file}",
+            sys.executable,
+            "-S",
+            "-c",
+            "sum(i * i for i in range(20000))",
+        ],
+        check=True,
+        capture_output=True,
+    )
+    total, places = instructions._by_place(out_file)
+    assert total > 1_000_000
+    assert sum(places.values()) == total, places
+    assert places["Python interpreter"] > 0.5 * total, places
