@@ -361,16 +361,22 @@ class SensorOutput(LeafSystem):
         self.task.model.SetPositions(self._model_context, q)
         R_WJc = self._sensor_frame.CalcRotationMatrixInWorld(self._model_context).matrix()
         weight = vector3.rotate_back(R_WJc.tolist(), self._weight_W)
-        force = [-w for w in weight]
-        torque = [
-            -a - b
-            for a, b in zip(
-                vector3.cross(self._p_TipJc, force),
-                vector3.cross(self._p_TipCm, weight),
-                strict=True,
-            )
-        ]
+        force = [-w for w in weight]  # holds the weight; the torque cancels the rest
+        torque = [-t for t in self._at_tip([0.0, 0.0, 0.0], force, weight)[:3]]
         return np.array(torque + force)
+
+    def _at_tip(self, torque, force, weight) -> list[float]:
+        """Returns a reading [torque; force] in Jc shifted to the tip with the weight's
+        (in Jc) added: torque + p_TipJc x force + p_TipCm x weight, force + weight."""
+        shift, lever = vector3.cross(self._p_TipJc, force), vector3.cross(self._p_TipCm, weight)
+        return [
+            torque[0] + shift[0] + lever[0],
+            torque[1] + shift[1] + lever[1],
+            torque[2] + shift[2] + lever[2],
+            force[0] + weight[0],
+            force[1] + weight[1],
+            force[2] + weight[2],
+        ]
 
     def _tip_wrench_Jc(self, context: Context) -> tuple[list[float], list[list[float]]]:
         """Returns ([torque; force] at the tip in Jc before the tare, the rows of R_WJc)."""
@@ -384,18 +390,8 @@ class SensorOutput(LeafSystem):
         )
         R_WJc = self._sensor_frame.CalcRotationMatrixInWorld(self._model_context).matrix().tolist()
         reading = self._reading.Eval(context).tolist()
-        torque, force = reading[:3], reading[3:]
         weight = vector3.rotate_back(R_WJc, self._weight_W)  # in Jc
-        # Shifted to the tip: torque + p_TipJc x force + p_TipCm x weight, force + weight.
-        shift, lever = vector3.cross(self._p_TipJc, force), vector3.cross(self._p_TipCm, weight)
-        return [
-            torque[0] + shift[0] + lever[0],
-            torque[1] + shift[1] + lever[1],
-            torque[2] + shift[2] + lever[2],
-            force[0] + weight[0],
-            force[1] + weight[1],
-            force[2] + weight[2],
-        ], R_WJc
+        return self._at_tip(reading[:3], reading[3:], weight), R_WJc
 
     def _environment_wrench(self, context: Context):
         """Returns (torque_W, force_W) that the tool exerts on the environment, at the
