@@ -65,14 +65,27 @@ def _replay_loop(scenario, actuation: np.ndarray, shift: int, weld_read: bool = 
     return builder.Build(), plant, instance, logger
 
 
-def _replay_deviation(replay, scenario, result, duration) -> float:
+def _replay_deviation(replay, scenario, q_loop: np.ndarray, duration) -> float:
+    """The largest |q| difference of `replay` from the closed loop's logged `q_loop`."""
     diagram, plant, instance, logger = replay
     _, _, context = run_loop(diagram, plant, instance, scenario.q0, duration)
     log = logger.FindLog(context)
     n = scenario.q0.size
     q = log.data().T[:, :n]
-    k = min(q.shape[0], result.q.shape[0]) - 1  # the last sample's step is not logged
-    return float(np.abs(q[:k] - result.q[:k]).max()) if k > 0 else float("nan")
+    k = min(q.shape[0], q_loop.shape[0]) - 1  # the last sample's step is not logged
+    return float(np.abs(q[:k] - q_loop[:k]).max()) if k > 0 else float("nan")
+
+
+def replay_shift(scenario, actuation: np.ndarray, q_loop: np.ndarray) -> int:
+    """The alignment of the logged `actuation` with the steps (see `_replay_loop`)
+    that reproduces the closed loop's logged `q_loop` (over its first 50 ms)."""
+    duration = min(0.05, scenario.config.duration)
+    return min(
+        (1, 0),
+        key=lambda s: _replay_deviation(
+            _replay_loop(scenario, actuation, s), scenario, q_loop, duration
+        ),
+    )
 
 
 def _controller_inputs(scenario) -> dict[str, np.ndarray]:
@@ -108,16 +121,11 @@ def bench_scenario(name: str, settings: Settings, **config_overrides) -> dict:
         scenario, settings.scenario_repeats
     )
 
-    # The plant alone: the recorded actuation, open loop. Choose the alignment of
-    # the log with the steps that reproduces the closed loop (checked below).
-    shift = min(
-        (1, 0),
-        key=lambda s: _replay_deviation(
-            _replay_loop(scenario, result.actuation, s), scenario, result, min(0.05, duration)
-        ),
-    )
+    # The plant alone: the recorded actuation, open loop, aligned with the steps
+    # so that it reproduces the closed loop (checked below).
+    shift = replay_shift(scenario, result.actuation, result.q)
     replay = _replay_loop(scenario, result.actuation, shift)
-    deviation = _replay_deviation(replay, scenario, result, duration)
+    deviation = _replay_deviation(replay, scenario, result.q, duration)
 
     force = scenario.sensor is not None  # a force scenario: its weld-read floor too
     candidates = {"closed_loop": lambda: fast_simulate(scenario)}

@@ -39,8 +39,8 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from bench_scenarios import _replay_deviation, _replay_loop
-from harness import ROBOT, run_loop, simulate
+from bench_scenarios import _replay_loop, replay_shift
+from harness import FORCE_SCENARIOS, ROBOT, run_loop, simulate
 
 from drake_control import build_scenario, load_scenario
 
@@ -58,8 +58,7 @@ _PLACES = (  # (label, pattern of the object file), first match wins
 
 def _candidates(name: str, duration: float) -> dict[str, list[str]]:
     """The child processes' arguments, per candidate."""
-    force = load_scenario(name, robot=ROBOT).controller.startswith("force")
-    keys = ["closed_loop", "plant_alone"] + (["plant_weld_read"] if force else [])
+    keys = ["closed_loop", "plant_alone"] + (["plant_weld_read"] if name in FORCE_SCENARIOS else [])
     return {key: ["--child", key, name, str(duration)] for key in keys}
 
 
@@ -71,14 +70,7 @@ def _run_child(key: str, name: str, duration: float, actuation_file: Path):
         np.savez(actuation_file, actuation=result.actuation, q=result.q)
         return
     recorded = np.load(actuation_file)
-    result = type("Recorded", (), {"q": recorded["q"]})()
-    # The alignment of the log with the steps that reproduces the loop (as run.py).
-    shift = min(
-        (1, 0),
-        key=lambda s: _replay_deviation(
-            _replay_loop(scenario, recorded["actuation"], s), scenario, result, 0.05
-        ),
-    )
+    shift = replay_shift(scenario, recorded["actuation"], recorded["q"])
     diagram, plant, instance, _ = _replay_loop(
         scenario, recorded["actuation"], shift, weld_read=key == "plant_weld_read"
     )

@@ -395,16 +395,12 @@ class SensorOutput(LeafSystem):
 
     def _environment_wrench(self, context: Context):
         """Returns (torque_W, force_W) that the tool exerts on the environment, at the
-        tip, and the rows of the tip's rotation R_WTip."""
+        tip, and the rows of R_WJc."""
         wrench_Jc, R_WJc = self._tip_wrench_Jc(context)
         if self._has_tare:  # else the zero stays 0
             zero = context.get_discrete_state(self._tare).get_value().tolist()
             wrench_Jc = [w - z for w, z in zip(wrench_Jc, zero, strict=True)]
-        return (
-            vector3.rotate(R_WJc, wrench_Jc[:3]),
-            vector3.rotate(R_WJc, wrench_Jc[3:]),
-            vector3.compose(R_WJc, self._R_JcTip),
-        )
+        return vector3.rotate(R_WJc, wrench_Jc[:3]), vector3.rotate(R_WJc, wrench_Jc[3:]), R_WJc
 
     def _CalcMeasuredForce(self, context: Context, output: BasicVector):
         output.SetFromVector(
@@ -413,7 +409,8 @@ class SensorOutput(LeafSystem):
 
     def _force(self, context: Context) -> np.ndarray:
         """The task force f (m) that the tool exerts on the environment."""
-        torque_W, force_W, R_WTip = self._environment_wrench(context)
+        torque_W, force_W, R_WJc = self._environment_wrench(context)
+        R_WTip = vector3.compose(R_WJc, self._R_JcTip)
         return self.task.task_force_at(R_WTip, force_W, torque_W)
 
     def _CalcWrench(self, context: Context, output: BasicVector):
