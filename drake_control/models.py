@@ -73,6 +73,8 @@ def check_robot(robot: str) -> str:
 def _edited_sdf(model: str, mass_scale: float, tip_resolution_hint: float | None) -> str:
     """Returns the shipped SDF `model` with every link's mass and inertia times
     `mass_scale` and, if given, the tool tip's hydroelastic resolution hint."""
+    if mass_scale == 1.0 and tip_resolution_hint is None:
+        return (models_dir() / f"{model}.sdf").read_text()
     ET.register_namespace("drake", _DRAKE_NS)
     tree = ET.parse(models_dir() / f"{model}.sdf")
     for inertial in tree.iter("inertial"):
@@ -127,12 +129,10 @@ def add_robot(
         tool = _edited_sdf("tool", mass_scale, tip_resolution_hint)
         options = options or RobotOptions()
         return add_robot_file(plant, robot, flange, options, tool, SENSOR_JOINT, X_WB, mass_scale)
-    parser = make_parser(plant)
-    if mass_scale == 1.0 and tip_resolution_hint is None:
-        (instance,) = parser.AddModels(url=f"package://drake_control/{robot}.sdf")
-    else:
-        sdf = _edited_sdf(robot, mass_scale, tip_resolution_hint)
-        (instance,) = parser.AddModelsFromString(sdf, "sdf")
+    # Parsed from its text: Drake 1.51 parses an SDF file ~25x slower than the
+    # same text (about 95 ms against 4 ms for arm6, DESIGN.md section 8).
+    sdf = _edited_sdf(robot, mass_scale, tip_resolution_hint)
+    (instance,) = make_parser(plant).AddModelsFromString(sdf, "sdf")
     plant.WeldFrames(
         plant.world_frame(),
         plant.GetFrameByName("base_link", instance),

@@ -62,21 +62,26 @@ def _assert_identical(a, b):
         assert np.array_equal(value, b.signals()[key]), key
 
 
-MOVING = {"joint": 0.8, "task": 0.8, "force": 0.45}
-"""[s] by which each family's reference has moved (joint and task motions start
-at 0.5 s) or its tool has pressed the wall (force, with the wall of `NEAR`:
-by 0.45 s about 10 N, in contact over a third of the run)."""
-NEAR = WallConfig(offset=-0.022)
-"""The wall 3 mm before the tool's start: contact at 0.29 s."""
+MOVING = {"joint": 0.2, "task": 0.2, "force": 0.3}
+"""[s] of each family's run: the joint and task laws settle from `START_OFFSET`
+(their references move only from 0.5 s); the force tool presses the wall of
+`NEAR` (by 0.3 s about 3 N, in contact over a third of the run)."""
+START_OFFSET = 0.05
+"""[rad] added to every joint of the start: the law moves the arm from t = 0."""
+NEAR = WallConfig(offset=-0.024)
+"""The wall 1 mm before the tool's start: contact at about 0.2 s."""
 
 
 def _moving_run(name, robot, **kwargs):
-    """A run long enough that the arm moves and, in force scenarios, presses the
-    wall (asserted); slow uncached, so it stays under a second."""
+    """A run in which the arm moves from its first step and, in force scenarios,
+    presses the wall (asserted); short, because a run without caching is slow."""
     family = SCENARIOS[name].family
     config = load_scenario(name, robot=robot, duration=MOVING[family])
     if family == "force":
         config = dataclasses.replace(config, wall=NEAR)
+    else:
+        n = build_scenario(config).q0.size
+        config = dataclasses.replace(config, initial_offset=[START_OFFSET] * n)
     result = simulate(config, **kwargs)
     moved = np.abs(result.x - result.x[0]).max()
     assert moved > 1e-3, f"{name} on {robot} moved only {moved:.2e}"

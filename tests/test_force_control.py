@@ -240,7 +240,8 @@ def test_parallel_composition_sums_references():
 
 
 def test_sensor_noise_is_seeded_and_filtered():
-    base = dict(robot="planar2", duration=1.5)
+    """Judged in free space, before the tool reaches the wall (at about 1 s)."""
+    base = dict(robot="planar2", duration=0.25)
     noisy = simulate(load_scenario("force-direct", sensor_noise=0.5, seed=3, **base))
     again = simulate(load_scenario("force-direct", sensor_noise=0.5, seed=3, **base))
     other = simulate(load_scenario("force-direct", sensor_noise=0.5, seed=4, **base))
