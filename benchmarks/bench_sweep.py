@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import resource
 import time
 
 from harness import Settings, median
@@ -21,10 +20,6 @@ def _points(count: int, duration: float):
     base = load_scenario("force-direct", robot="planar2", duration=duration)
     forces = tuple(5.0 + 10.0 * i / max(count - 1, 1) for i in range(count))
     return base, [Vary("force_reference", forces)]
-
-
-def _worker_rss_kib() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 
 
 def bench_sweep(settings: Settings) -> dict:
@@ -53,21 +48,25 @@ def bench_sweep(settings: Settings) -> dict:
         warm_rows = sweep(base, varies, scheduler=cluster.scheduler_address)
         parallel = time.perf_counter() - start
 
-    # Memory: the workers' peak resident memory over many short points.
+    # Memory: the workers' resident memory over many short points, as the
+    # scheduler last heard it from each worker's heartbeat. Asking the workers
+    # themselves (Client.run) while the sweep restarts one of them stalled a
+    # run once for 16 minutes; the scheduler's view needs no call to a worker.
     memory_points = 300 if settings.mode == "full" else 10
     samples = []
     mem_base, mem_varies = _points(memory_points, 0.05)
     with LocalCluster(
         n_workers=SWEEP_WORKERS, threads_per_worker=1, processes=True, dashboard_address=":0"
     ) as cluster:
+        with Client(cluster.scheduler_address) as client:
 
-        def sample(done, total, failed, left):
-            if done % max(total // 6, 1) == 0 or done == total:
-                with Client(cluster.scheduler_address) as client:
-                    rss = client.run(_worker_rss_kib)
-                samples.append({"points": done, "worker_peak_rss_kib": sorted(rss.values())})
+            def sample(done, total, failed, left):
+                if done % max(total // 6, 1) == 0 or done == total:
+                    workers = client.scheduler_info(n_workers=-1)["workers"].values()
+                    rss = sorted(w["metrics"]["memory"] / 1024 for w in workers)
+                    samples.append({"points": done, "worker_rss_kib": rss})
 
-        sweep(mem_base, mem_varies, scheduler=cluster.scheduler_address, progress=sample)
+            sweep(mem_base, mem_varies, scheduler=cluster.scheduler_address, progress=sample)
     return {
         "points": count,
         "duration_s": duration,
@@ -101,9 +100,9 @@ def print_sweep(r: dict):
         f"x{r['cold_throughput_ratio']:.2f}"
     )
     print(
-        f"  worker peak RSS over {r['memory_points']} short points (KiB per worker; the sweep "
+        f"  worker RSS over {r['memory_points']} short points (KiB per worker; the sweep "
         f"restarts a worker every {r['points_per_worker_before_restart']} points):"
     )
     for s in r["memory"]:
-        peaks = ", ".join(f"{v:.0f}" for v in s["worker_peak_rss_kib"])
-        print(f"    after {s['points']:4d} points: {peaks}")
+        rss = ", ".join(f"{v:.0f}" for v in s["worker_rss_kib"])
+        print(f"    after {s['points']:4d} points: {rss}")

@@ -58,6 +58,7 @@ def test_a_stable_force_loop_at_1_khz_has_a_radius_just_below_one(robot):
     assert np.abs(negative).max(initial=0.0) < 0.5, format_report(lin)
 
 
+@pytest.mark.slow
 def test_on_a_frictionless_wall_the_force_loop_is_the_admittance_on_the_wall(robot):
     """The dominant root of B_c s^2 + F_c s + k_e (7.48 with f = k_e x, k_e the
     contact's stiffness) is among the computed eigenvalues, to 0.5 %. The
@@ -72,6 +73,7 @@ def test_on_a_frictionless_wall_the_force_loop_is_the_admittance_on_the_wall(rob
     assert _match(lin.eigenvalues, dominant).max() < 0.005, format_report(lin)
 
 
+@pytest.mark.slow
 def test_the_old_admittance_chatters_and_the_analysis_says_so():
     """B_c = 2 kg on arm6 (task inertia 15 kg along x) at 25 N: the simulation
     alternates every step, the analysis finds the period-2 orbit, linearizes
@@ -134,6 +136,7 @@ def test_the_unperturbed_step_map_continues_the_simulation_exactly():
     np.testing.assert_array_equal(state.get(restarted), state.get(context))
 
 
+@pytest.mark.slow
 def test_the_difference_step_does_not_matter(robot):
     """1e-5 (the default) and 1e-6 give the same eigenvalues in contact: the
     solver's tolerance does not show in the differences."""
@@ -144,6 +147,7 @@ def test_the_difference_step_does_not_matter(robot):
     assert distance.max() < 1e-4
 
 
+@pytest.mark.slow
 def test_the_contact_stiffness_integrates_the_steady_force(robot):
     """The elastic force that contact_stiffness differentiates is the steady
     contact force (the Hunt-Crossley term vanishes at rest), to 1 %, on a

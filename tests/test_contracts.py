@@ -103,6 +103,9 @@ def test_two_runs_are_identical(name, robot):
             *case, marks=[pytest.mark.slow] if SCENARIOS[case[0]].family == "force" else []
         )
         for case in CASES
+        # An uncached contact run is slow (about 10 s): the force laws' systems
+        # are the same on both robots, so they are checked on arm6 only.
+        if SCENARIOS[case[0]].family != "force" or case[1] == "arm6"
     ],
 )
 def test_caching_disabled_gives_the_same_result(name, robot):

@@ -54,7 +54,10 @@ def _assert_no_chatter(result, what: str):
     assert chatter < CHATTER_TOLERANCE, f"{what}: torque alternation {chatter:.3g} N m"
 
 
-@pytest.mark.parametrize("wall_name", list(WALLS))
+@pytest.mark.parametrize(
+    "wall_name",
+    [pytest.param(w, marks=[] if w == "nominal wall" else [pytest.mark.slow]) for w in WALLS],
+)
 def test_steady_contact_force_within_2_percent(robot, wall_name, force_runs):
     result = force_runs(robot, wall_name)
     force = _steady(result)
@@ -69,6 +72,7 @@ def test_a_second_force_level(robot, force_runs):
     _assert_no_chatter(result, "25 N")
 
 
+@pytest.mark.slow
 def test_position_control_cannot_hold_the_force_where_force_control_does(robot, force_runs):
     """The chapter's reason for force control, side by side.
 
@@ -144,6 +148,7 @@ def test_parallel_composition_slides_while_pressing(robot):
     _assert_no_chatter(result, "sliding")
 
 
+@pytest.mark.slow
 def test_direct_force_control_does_not_follow_the_tangential_trajectory(robot):
     """After 7.51: x_r = x_c, the pose is set by the force error alone."""
     result = simulate(load_scenario("force-direct", robot=robot, reference="slide", duration=4.0))

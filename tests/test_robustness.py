@@ -86,6 +86,7 @@ def test_applied_torques_never_exceed_the_effort_limits():
     assert np.all(np.abs(result.actuation) <= limits * (1 + 1e-12))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", scenario_names())
 def test_a_5_ms_control_period_still_converges_with_the_default_gains(name):
     fast = simulate(load_scenario(name, robot="planar2"))
