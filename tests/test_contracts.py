@@ -103,9 +103,10 @@ def test_two_runs_are_identical(name, robot):
             *case, marks=[pytest.mark.slow] if SCENARIOS[case[0]].family == "force" else []
         )
         for case in CASES
-        # An uncached contact run is slow (about 10 s): the force laws' systems
-        # are the same on both robots, so they are checked on arm6 only.
-        if SCENARIOS[case[0]].family != "force" or case[1] == "arm6"
+        # An uncached contact run is slow (about 10 s): force-parallel has every
+        # system of force-direct (and the pose trajectory), on either robot the
+        # same, so the force family is checked there, on arm6.
+        if SCENARIOS[case[0]].family != "force" or case == ("force-parallel", "arm6")
     ],
 )
 def test_caching_disabled_gives_the_same_result(name, robot):
