@@ -1,7 +1,9 @@
 """The notebooks: committed without outputs, and they run to the end with a short horizon.
 
 Each notebook reads its simulated time from DRAKE_CONTROL_NOTEBOOK_DURATION
-(first code cell); here it is 0.5 s, so all three run in well under a minute.
+(first code cell); here it is 0.5 s. The force notebook's runs that must
+reach the wall take at least 2.5 s whatever the horizon, so it runs for about
+a minute here, the other two for about 10 s each.
 The kernel is "python3" of the running interpreter (jupyter_client starts
 ``python`` of the kernelspec as ``sys.executable``).
 """
