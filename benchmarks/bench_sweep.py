@@ -49,24 +49,21 @@ def bench_sweep(settings: Settings) -> dict:
         parallel = time.perf_counter() - start
 
     # Memory: the workers' resident memory over many short points, as the
-    # scheduler last heard it from each worker's heartbeat. Asking the workers
-    # themselves (Client.run) while the sweep restarts one of them stalled a
-    # run once for 16 minutes; the scheduler's view needs no call to a worker.
+    # scheduler last heard it from each worker's heartbeat, asked through the
+    # sweep's own client (a second Client in this process broke the sweep's
+    # event loop; asking the workers themselves stalls while one restarts).
     memory_points = 300 if settings.mode == "full" else 10
     samples = []
+    clients = []
     mem_base, mem_varies = _points(memory_points, 0.05)
-    with LocalCluster(
-        n_workers=SWEEP_WORKERS, threads_per_worker=1, processes=True, dashboard_address=":0"
-    ) as cluster:
-        with Client(cluster.scheduler_address) as client:
 
-            def sample(done, total, failed, left):
-                if done % max(total // 6, 1) == 0 or done == total:
-                    workers = client.scheduler_info(n_workers=-1)["workers"].values()
-                    rss = sorted(w["metrics"]["memory"] / 1024 for w in workers)
-                    samples.append({"points": done, "worker_rss_kib": rss})
+    def sample(done, total, failed, left):
+        if done % max(total // 6, 1) == 0 or done == total:
+            workers = clients[0].scheduler_info(n_workers=-1)["workers"].values()
+            rss = sorted(w["metrics"]["memory"] / 1024 for w in workers)
+            samples.append({"points": done, "worker_rss_kib": rss})
 
-            sweep(mem_base, mem_varies, scheduler=cluster.scheduler_address, progress=sample)
+    sweep(mem_base, mem_varies, workers=SWEEP_WORKERS, progress=sample, on_cluster=clients.append)
     return {
         "points": count,
         "duration_s": duration,

@@ -9,7 +9,8 @@ diverges or raises is a row with its status, not a crash; a worker that dies
 has its points rerun elsewhere (Dask's own bookkeeping). The sweep restarts
 a worker after `POINTS_PER_WORKER` points, which bounds its memory: pydrake
 1.51 never frees a built Python system (about 2.5 MB a build, DESIGN.md
-section 8).
+section 8). It first collects every point already finished, since a restart
+drops the results a worker holds and Dask would run those points again.
 """
 
 from __future__ import annotations
@@ -235,21 +236,34 @@ def sweep(
         futures = client.map(run_point, [p.config for p in points], pure=False)
         index = {future.key: i for i, future in enumerate(futures)}
         rows: list[dict | None] = [None] * len(points)
-        start, failed = time.perf_counter(), 0
+        start, done, failed = time.perf_counter(), 0, 0
         runs: dict[str, int] = {}
-        for done, future in enumerate(as_completed(futures), start=1):
-            row = future.result()
+
+        def record(future, row: dict) -> str | None:
+            """Keeps a point's row and frees its result on the cluster; returns
+            the worker that ran it."""
+            nonlocal done, failed
             future.release()
             worker = row.pop(_WORKER, None)
             rows[index[future.key]] = row
+            done += 1
             failed += row["status"] != STATUS_OK
             runs[worker] = runs.get(worker, 0) + 1
-            if worker is not None and runs[worker] >= POINTS_PER_WORKER and done < len(points):
-                client.restart_workers([worker], raise_for_error=False)
-                runs[worker] = 0  # a nanny may restart it at the same address
             if progress is not None:
                 elapsed = time.perf_counter() - start
                 progress(done, len(points), failed, elapsed / done * (len(points) - done))
+            return worker
+
+        completed = as_completed(futures, with_results=True)
+        for future, row in completed:
+            worker = record(future, row)
+            if worker is not None and runs[worker] >= POINTS_PER_WORKER and done < len(points):
+                # First the points already finished: a restart drops the results a
+                # worker holds, and Dask would run those points again.
+                for other, other_row in completed.next_batch(block=False):
+                    record(other, other_row)
+                client.restart_workers([worker], raise_for_error=False)
+                runs[worker] = 0  # a nanny may restart it at the same address
         return [{**p.values, **row} for p, row in zip(points, rows, strict=True)]
     finally:
         client.close()

@@ -104,6 +104,42 @@ def test_a_killed_worker_has_its_points_rerun_and_the_sweep_completes():
     assert [row["force_reference"] for row in rows] == pytest.approx(np.linspace(4, 10, 6))
 
 
+def _completed_runs(dask_scheduler) -> dict[str, int]:
+    """How often each task's run finished on a worker (processing -> memory)."""
+    counts: dict[str, int] = {}
+    for key, start, finish, *_ in dask_scheduler.transition_log:
+        if (start, finish) == ("processing", "memory"):
+            counts[str(key)] = counts.get(str(key), 0) + 1
+    return counts
+
+
+@pytest.mark.slow
+def test_worker_restarts_lose_no_finished_point(monkeypatch):
+    """The sweep restarts a worker every POINTS_PER_WORKER points (here 3, over
+    16 short points on 2 workers). A restart drops the results the worker
+    still holds; the sweep collects them first, so every point runs to the
+    end exactly once (before, 16 points took 38 runs)."""
+    import drake_control.sweep as sweep_module
+
+    monkeypatch.setattr(sweep_module, "POINTS_PER_WORKER", 3)
+    clients, runs = [], {}
+
+    def at_the_end(done, total, failed, left):
+        if done == total:
+            runs.update(clients[0].run_on_scheduler(_completed_runs))
+
+    base = load_scenario("force-direct", robot="planar2", duration=0.05)
+    rows = sweep(
+        base,
+        [parse_vary("force_reference=5:15:16")],
+        workers=2,
+        progress=at_the_end,
+        on_cluster=clients.append,
+    )
+    assert len(rows) == 16 and all(row["status"] == "ok" for row in rows)
+    assert len(runs) == 16 and set(runs.values()) == {1}, runs
+
+
 def _rows(keys):
     """Synthetic sweep rows: metric = x + 10 y, the point (x=2, y=1) failed."""
     rows = []
