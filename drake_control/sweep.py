@@ -262,8 +262,9 @@ def sweep(
                 # worker holds, and Dask would run those points again.
                 for other, other_row in completed.next_batch(block=False):
                     record(other, other_row)
-                client.restart_workers([worker], raise_for_error=False)
-                runs[worker] = 0  # a nanny may restart it at the same address
+                if done < len(points):
+                    client.restart_workers([worker], raise_for_error=False)
+                    runs[worker] = 0  # a nanny may restart it at the same address
         return [{**p.values, **row} for p, row in zip(points, rows, strict=True)]
     finally:
         client.close()
