@@ -118,6 +118,7 @@ def test_wrist_sensor_matches_ground_truth_and_reads_positive_when_pushing(robot
     assert np.abs(result.force_measured[free]).max() < 0.05
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", ["force-direct", "force-parallel"])
 def test_the_run_starts_in_equilibrium(robot, controller, scenario_run):
     """No start transient: the force reference rises from zero and the sensor
@@ -133,6 +134,7 @@ def test_the_run_starts_in_equilibrium(robot, controller, scenario_run):
     assert result.force_desired[0].max() == 0.0
 
 
+@pytest.mark.slow
 def test_parallel_composition_slides_while_pressing(robot):
     result = simulate(load_scenario("force-parallel", robot=robot))
     sliding = result.t > 1.6
@@ -269,6 +271,7 @@ def test_wall_config_round_trips_through_replace():
     assert moved.wall.surface_x == pytest.approx(config.wall.distance + 0.01)
 
 
+@pytest.mark.slow
 def test_continuous_admittance_gives_the_same_force():
     """The admittance's state may be continuous (integrated) instead of its exact
     discrete step: same physics, same steady force (the discrete one is cheaper)."""
@@ -315,6 +318,7 @@ def test_a_tare_that_is_never_reached_changes_nothing():
         assert np.array_equal(value, never.signals()[key]), key
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", ["force-direct", "force-parallel"])
 def test_the_logged_contact_force_is_that_of_the_contact_results(robot, controller):
     """The ground truth is read from the wall's weld (the wall is at rest: the

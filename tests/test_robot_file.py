@@ -109,6 +109,7 @@ def test_ur5_task_inverse_dynamics_tracks_with_sub_millimetre_error(reference):
     assert np.ptp(result.x_desired[:, 1]) + np.ptp(result.x_desired[:, 2]) > 0.1, "it moves"
 
 
+@pytest.mark.slow
 def test_ur5_force_parallel_presses_and_slides_without_chatter():
     result = run("ur5", "force-parallel")
     metrics = result.metrics
