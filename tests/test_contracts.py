@@ -62,7 +62,7 @@ def _assert_identical(a, b):
         assert np.array_equal(value, b.signals()[key]), key
 
 
-MOVING = {"joint": 0.2, "task": 0.2, "force": 0.3}
+MOVING = {"joint": 0.1, "task": 0.1, "force": 0.3}
 """[s] of each family's run: the joint and task laws settle from `START_OFFSET`
 (their references move only from 0.5 s); the force tool presses the wall of
 `NEAR` (by 0.3 s about 3 N, in contact over a third of the run)."""
