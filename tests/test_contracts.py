@@ -4,6 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from conftest import controller_model
 
 from drake_control import (
     ROBOTS,
@@ -80,7 +81,7 @@ def _moving_run(name, robot, **kwargs):
     if family == "force":
         config = dataclasses.replace(config, wall=NEAR)
     else:
-        n = build_scenario(config).q0.size
+        n = controller_model(robot).num_positions()
         config = dataclasses.replace(config, initial_offset=[START_OFFSET] * n)
     result = simulate(config, **kwargs)
     moved = np.abs(result.x - result.x[0]).max()
