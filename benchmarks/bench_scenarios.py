@@ -30,7 +30,7 @@ from drake_control import (
 )
 from drake_control.ground_truth import wall_weld
 from drake_control.models import sensor_joint
-from drake_control.wrist_sensor import WeldReaction
+from drake_control.weld_reaction import WeldReaction
 
 # --------------------------------------------------------------------------
 # Sections: task-space and force scenarios

@@ -13,7 +13,7 @@ from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuil
 from pydrake.systems.primitives import AffineSystem
 
 from drake_control.controller_base import weak_callback
-from drake_control.wrist_sensor import WeldReaction
+from drake_control.weld_reaction import WeldReaction
 
 
 class ContactForceMonitor(LeafSystem):

@@ -51,7 +51,8 @@ from drake_control.models import (
 )
 from drake_control.references import force_ramp, joint_trajectory, task_reference_source
 from drake_control.robot_setups import joint_waypoint_trajectory, robot_setup, task_path
-from drake_control.wrist_sensor import WeldReaction, WristForceSensor
+from drake_control.weld_reaction import WeldReaction
+from drake_control.wrist_sensor import WristForceSensor
 
 
 @dataclasses.dataclass

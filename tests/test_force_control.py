@@ -356,7 +356,7 @@ def test_the_sensor_and_the_ground_truth_share_one_reaction_read(robot):
     from drake_control import build_scenario
     from drake_control.ground_truth import wall_weld
     from drake_control.models import sensor_joint
-    from drake_control.wrist_sensor import WeldReaction
+    from drake_control.weld_reaction import WeldReaction
 
     scenario = build_scenario(load_scenario("force-parallel", robot=robot, duration=1.0))
     diagram, plant = scenario.diagram, scenario.plant
