@@ -9,7 +9,8 @@ flange by the sensor joint ``ft_sensor``. Joints that do not move the flange
 (fingers) must be locked at a position. The file's collision geometry is
 left out: as on the shipped arms only the tool's tip touches the wall (and
 Drake 1.51 cannot make contact geometry from the .stl meshes most
-descriptions use).
+descriptions use). The pre-pass over the file and Drake's parse of it are in
+`drake_control.description_prepass`.
 """
 
 import dataclasses
@@ -24,6 +25,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame, ModelInstanceIndex, WeldJoint
 
+from drake_control.description_prepass import add_description, prepare_description
 from drake_control.errors import InputError
 
 SUFFIXES = (".urdf", ".sdf")
@@ -100,13 +102,11 @@ def add_robot_file(
     file = Path(path)
     if not file.is_file():
         raise InputError(f"robot file {path!r} does not exist")
-    text, efforts = _prepared_description(file, mass_scale, set(options.locked_joints))
+    description = prepare_description(file, path, mass_scale, set(options.locked_joints))
+    efforts = description.efforts
     parser = Parser(plant)
-    _add_packages(parser, file, text, options.packages)
-    try:
-        instances = parser.AddModelsFromString(text, file.suffix.lower()[1:])
-    except RuntimeError as error:
-        raise InputError(f"{path}: Drake cannot parse it: {_first_line(error)}") from error
+    _add_packages(parser, file, description.text, options.packages)
+    instances = add_description(parser, description)
     if len(instances) != 1:
         raise InputError(f"{path}: holds {len(instances)} models; a robot file holds one")
     (robot,) = instances
@@ -130,15 +130,13 @@ def add_robot_file(
 
 
 def _frame(plant, robot, name: str, what: str, path: str):
-    """The model's frame `name`, given as `what`; InputError listing the ends of
-    the model's chains if it is empty or missing."""
-    ends = ", ".join(_leaf_links(plant, robot))
+    """The model's frame `name`, given as `what`; InputError listing the last
+    links of the model's chains if it is empty or missing."""
+    ends = f"the last links of its chains, tip first: {', '.join(_chain_ends(plant, robot))}"
     if not name:
-        raise InputError(f"{path}: give the {what}; the chain's last links: {ends}")
+        raise InputError(f"{path}: give the {what}; {ends}")
     if not plant.HasFrameNamed(name, robot):
-        raise InputError(
-            f"{path}: no frame {name!r} for the {what}; the chain's last links: {ends}"
-        )
+        raise InputError(f"{path}: no frame {name!r} for the {what}; {ends}")
     return plant.GetFrameByName(name, robot)
 
 
@@ -151,80 +149,13 @@ def _actuate_arm(plant, robot, end, options: RobotOptions, efforts, path: str):
             joint.set_default_damping(float(options.joint_damping))
 
 
-def _first_line(error: Exception) -> str:
-    lines = [line for line in str(error).splitlines() if line.strip()]
-    return lines[0] if lines else type(error).__name__
-
-
-def _prepared_description(
-    file: Path, mass_scale: float, locked: set[str]
-) -> tuple[str, dict[str, float]]:
-    """Returns the file's text without collision geometry and without the
-    mimic couplings of `locked` joints, with relative mesh paths made
-    absolute and masses scaled, and the effort limit of each joint the file
-    states."""
-    try:
-        tree = ET.parse(file)
-    except ET.ParseError as error:
-        raise InputError(f"{file}: not valid XML ({error})") from error
-    root = tree.getroot()
-    for parent in root.iter():
-        for child in list(parent):
-            if child.tag == "collision":
-                parent.remove(child)
-        if "filename" in parent.attrib:  # URDF meshes
-            parent.attrib["filename"] = _absolute(parent.attrib["filename"], file)
-        if parent.tag == "uri" and parent.text:  # SDF meshes and includes
-            parent.text = _absolute(parent.text.strip(), file)
-    for inertial in root.iter("inertial"):
-        _scale_inertial(inertial, mass_scale)
-    efforts = {}
-    for joint in root.iter("joint"):
-        if root.tag == "robot" and joint.get("type") in ("floating", "planar"):
-            raise InputError(
-                f"{file}: joint {joint.get('name')!r} is {joint.get('type')} (a floating "
-                f"base); the laws take a fixed base and revolute or prismatic joints"
-            )
-        for mimic in [c for c in joint if c.tag.split("}")[-1] == "mimic"]:
-            if joint.get("name") in locked or mimic.get("joint") in locked:
-                joint.remove(mimic)
-        effort = joint.find("limit")
-        value = effort.get("effort") if effort is not None else None
-        if value is None:  # SDF: <axis><limit><effort>
-            element = joint.find("axis/limit/effort")
-            value = element.text if element is not None else None
-        if value is not None and float(value) > 0:
-            efforts[joint.get("name")] = float(value)
-    return ET.tostring(root, encoding="unicode"), efforts
-
-
-def _absolute(uri: str, file: Path) -> str:
-    if "://" in uri or Path(uri).is_absolute():
-        return uri
-    return str((file.parent / uri).resolve())
-
-
-def _scale_inertial(inertial: ET.Element, mass_scale: float):
-    if mass_scale == 1.0:
-        return
-    mass, inertia = inertial.find("mass"), inertial.find("inertia")
-    if mass is not None and "value" in mass.attrib:  # URDF: attributes
-        mass.attrib["value"] = repr(float(mass.attrib["value"]) * mass_scale)
-        for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
-            if inertia is not None and key in inertia.attrib:
-                inertia.attrib[key] = repr(float(inertia.attrib[key]) * mass_scale)
-        return
-    for element in [mass, *(inertia if inertia is not None else [])]:  # SDF: text
-        if element is not None and element.text:
-            element.text = repr(float(element.text) * mass_scale)
-
-
 def _add_packages(parser: Parser, file: Path, text: str, packages: dict[str, str]):
-    """Makes every ``package://NAME`` of `text` resolvable: from `packages`,
-    else from the first folder, upward from the file's, that is named NAME,
-    holds a folder NAME, or holds a package.xml of that name."""
+    """Makes every ``package://NAME`` and ``model://NAME`` of `text`
+    resolvable: from `packages`, else from the first folder, upward from the
+    file's, that is named NAME, holds a folder NAME, or holds a package.xml of
+    that name."""
     package_map = parser.package_map()
-    for name in sorted(set(re.findall(r"package://([^/\"'<>\s]+)", text))):
+    for name in sorted(set(re.findall(r"(?:package|model)://([^/\"'<>\s]+)", text))):
         if package_map.Contains(name):
             continue
         if name in packages:
@@ -300,13 +231,25 @@ def _weld_base(plant, robot, X_WB: RigidTransform, path: str):
         plant.WeldFrames(plant.world_frame(), roots[0].body_frame(), X_WB)
 
 
-def _leaf_links(plant, robot) -> list[str]:
-    parents = {joint.parent_body().index() for joint in _joints(plant, robot)}
-    return [
-        plant.get_body(index).name()
-        for index in plant.GetBodyIndices(robot)
-        if index not in parents
-    ]
+def _chain_ends(plant, robot, depth: int = 5) -> list[str]:
+    """The last `depth` links of the chain from the root to each leaf link,
+    tip first, each once: where the flange is, also past a gripper's fingers."""
+    joints = _joints(plant, robot)
+    parent = {joint.child_body().index(): joint.parent_body() for joint in joints}
+    has_child = {joint.parent_body().index() for joint in joints}
+    names = []
+    for index in plant.GetBodyIndices(robot):
+        if index in has_child:
+            continue
+        body = plant.get_body(index)
+        for _ in range(depth):
+            if body.model_instance() != robot:
+                break
+            names.append(body.name())
+            if body.index() not in parent:
+                break
+            body = parent[body.index()]
+    return list(dict.fromkeys(names))
 
 
 def _arm_joints(plant, robot, flange, path: str) -> list:
