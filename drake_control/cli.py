@@ -6,9 +6,10 @@ status 2 and one line naming what was wrong and the valid choices.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 from drake_control.cli_arguments import (
     PLOT_FORMATS,
@@ -266,23 +267,49 @@ def _compare(args) -> int:
     return 0
 
 
+@contextlib.contextmanager
+def _library_log(verbose: bool) -> Iterator[None]:
+    """Prints the library's log on stderr, one bare line each: its warnings
+    (e.g. the summary of Drake's warnings on a robot file), and with
+    `verbose` also its INFO lines (each of those warnings). Leaves the
+    logger as it was."""
+    logger = logging.getLogger("drake_control")
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(message)s"))
+    level, propagate = logger.level, logger.propagate
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO if verbose else logging.WARNING)
+    logger.propagate = False  # not again through a handler pydrake gives the root logger
+    try:
+        yield
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+        logger.propagate = propagate
+
+
+def _command(args) -> int:
+    if args.command == "list":
+        from drake_control.config import SCENARIOS
+
+        for name, spec in SCENARIOS.items():
+            print(f"{name:<26} {spec.family:<6} eq. {spec.equation}")
+        return 0
+    if args.command == "run":
+        return _run(args)
+    if args.command == "analyze":
+        return _analyze(args)
+    if args.command == "sweep":
+        return _sweep(args)
+    return _compare(args)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``drake-control``; returns the exit status."""
     try:
         args = make_parser().parse_args(argv)
-        if args.command == "list":
-            from drake_control.config import SCENARIOS
-
-            for name, spec in SCENARIOS.items():
-                print(f"{name:<26} {spec.family:<6} eq. {spec.equation}")
-            return 0
-        if args.command == "run":
-            return _run(args)
-        if args.command == "analyze":
-            return _analyze(args)
-        if args.command == "sweep":
-            return _sweep(args)
-        return _compare(args)
+        with _library_log(getattr(args, "verbose", False)):
+            return _command(args)
     except InputError as error:
         print(f"drake-control: error: {' '.join(str(error).split())}", file=sys.stderr)
         return 2

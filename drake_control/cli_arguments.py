@@ -160,6 +160,11 @@ def add_common(parser):
     )
     parser.add_argument("--duration", metavar="S", type=float, help="simulated time [s]")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    parser.add_argument(
+        "--verbose",
+        action="store_true",
+        help="also list each warning of Drake's parser on the robot file (file:line)",
+    )
 
 
 def overrides(args, options: RobotOptions | None = None) -> dict:
