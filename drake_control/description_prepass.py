@@ -73,10 +73,7 @@ class Description:
     def located(self, message: str) -> tuple[str, str]:
         """Splits a message of Drake's into where in the user's file
         ("PATH:LINE", or "PATH") and what (one line)."""
-        match = _DRAKE_LOCATION.match(message)
-        if match is None:
-            return self.path, " ".join(message.split())
-        line, text = match[1], match[2]
+        line, text = _DRAKE_LOCATION.match(message).groups()
         where = f"{self.path}:{self.lines(int(line))}" if line else self.path
         return where, " ".join(text.split())
 
@@ -84,6 +81,8 @@ class Description:
 _DRAKE_LOCATION = re.compile(
     r"(?:<(?:literal|data)-string>(?:\.\w+)?(?::(\d+))?: )?(?:(?:error|warning): )?(.*)", re.S
 )
+"""Drake's "<literal-string>.urdf:LINE: warning: WHAT" (or "<data-string>:LINE"
+from SDFormat), any part but WHAT missing; it matches every message."""
 
 
 def prepare_description(file: Path, path: str, mass_scale: float, locked: set[str]) -> Description:
@@ -93,15 +92,12 @@ def prepare_description(file: Path, path: str, mass_scale: float, locked: set[st
     the mends Drake needs. Raises InputError, one line naming the file and
     line, for what cannot be mended."""
     root, lines = _read(file, path)
-    mends = [
-        mend
-        for mend in (
-            _declare_drake_namespace(root, lines, path),
-            *(_mend_materials(root, lines, path) if root.tag == "robot" else ()),
-            _drop_transmissions_of_missing_joints(root, lines, path),
-            _drop_mimics(root, lines, path, locked),
-        )
-        if mend
+    mends = [_declare_drake_namespace(root, lines, path)]
+    if root.tag == "robot":  # URDF
+        mends += _mend_materials(root, lines, path)
+    mends += [
+        _drop_transmissions_of_missing_joints(root, lines, path),
+        _drop_mimics(root, lines, path, locked),
     ]
     efforts = _efforts(root, path)
     for parent in root.iter():
@@ -120,7 +116,7 @@ def prepare_description(file: Path, path: str, mass_scale: float, locked: set[st
         text=text,
         kind=file.suffix.lower()[1:],
         efforts=efforts,
-        mends=tuple(mends),
+        mends=tuple(mend for mend in mends if mend),
         lines=LineMap(_start_lines(text), kept),
     )
 
@@ -367,7 +363,7 @@ _ADVICE = (
     ("not previously defined", "define that material there (a color or texture) or drop it"),
     ("must have a name attribute", "give the robot element a name attribute"),
 )
-"""What to do, by a phrase of Drake's error; otherwise: fix the file there."""
+"""What to do, by a phrase of Drake's error; otherwise: fix the file (there)."""
 
 
 def add_description(parser: Parser, description: Description) -> list[ModelInstanceIndex]:
@@ -383,7 +379,8 @@ def add_description(parser: Parser, description: Description) -> list[ModelInsta
             return parser.AddModelsFromString(description.text, description.kind)
         except RuntimeError as error:
             where, what = description.located(str(error))
-            advice = next((a for phrase, a in _ADVICE if phrase in what), "fix the file there")
+            fix = "fix the file there" if where != description.path else "fix the file"
+            advice = next((a for phrase, a in _ADVICE if phrase in what), fix)
             raise InputError(
                 f"{where}: Drake cannot parse it: {what.rstrip('.')}; {advice}"
             ) from error
@@ -400,16 +397,16 @@ def _report(description: Description, drake_warnings: list[str]):
         if mend not in seen:
             seen.add(mend)
             LOGGER.warning(mend)
-    located = [description.located(message) for message in drake_warnings]
-    new = [
-        line
-        for line in dict.fromkeys(f"{where}: warning: {what}" for where, what in located)
-        if line not in seen
-    ]
+    new = {}  # line: what Drake says
+    for message in drake_warnings:
+        where, what = description.located(message)
+        line = f"{where}: warning: {what}"
+        if line not in seen:
+            new[line] = what
     if not new:
         return
     seen.update(new)
-    kinds = Counter(_kind(line.split(": warning: ", 1)[1]) for line in new)
+    kinds = Counter(_kind(what) for what in new.values())
     listed = ", ".join(f"{kind} x{count}" for kind, count in kinds.items())
     more = "" if LOGGER.isEnabledFor(logging.INFO) else "; --verbose lists them"
     plural = "s" if len(new) > 1 else ""
