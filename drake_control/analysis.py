@@ -51,6 +51,9 @@ class Mode:
     """-Re(s) / |s| of s = log(z) / P; negative for a growing mode."""
     states: tuple[str, ...]
     """The states that dominate the eigenvector, largest first."""
+    null_space: bool = False
+    """Whether it is a self-motion of a redundant arm: the joints carry it,
+    and their motion lies in the null space of the task Jacobian J."""
 
 
 @dataclasses.dataclass
@@ -77,6 +80,9 @@ class Linearization:
     """Where the simulation at `time` alternates every period (a period-2
     orbit), half the difference of its two states; the linearization is
     then made at the orbit's centre, the loop's (unstable) fixed point."""
+    null_space: np.ndarray | None = None
+    """Per eigenvalue, whether its mode is a self-motion (`Mode.null_space`);
+    None where the arm is not redundant."""
 
     @property
     def spectral_radius(self) -> float:
@@ -99,6 +105,7 @@ class Linearization:
                     frequency_hz=frequency,
                     damping_ratio=damping,
                     states=tuple(self.state_names[j] for j in dominant),
+                    null_space=bool(self.null_space is not None and self.null_space[i]),
                 )
             )
         return modes if count is None else modes[:count]
@@ -260,6 +267,7 @@ def linearize(
     participation[moving] = _participation(A[np.ix_(moving, moving)], eigenvalues, vectors)
     state.set(base, z)
     stiffness = contact_stiffness(scenario, base) if scenario.sensor is not None else None
+    null_space = _null_space_modes(scenario, state.names, z, eigenvectors, participation)
     return Linearization(
         time=at,
         period=period,
@@ -272,7 +280,39 @@ def linearize(
         contact_stiffness=stiffness,
         held_states=[state.names[i] for i in range(z.size) if i not in set(moving)],
         chatter_amplitude=orbit,
+        null_space=null_space,
     )
+
+
+NULL_SPACE_TOLERANCE = 0.05
+"""A mode is a self-motion where |J dq| <= this share of |J|_2 |dq| for its
+joint displacement dq (and likewise its joint velocity)."""
+
+
+def _null_space_modes(
+    scenario: Scenario, names: list[str], z: np.ndarray, vectors: np.ndarray, participation
+) -> np.ndarray | None:
+    """Per eigenvalue, whether the mode lives in the arm's joints (half its
+    participation or more) and moves them in the null space of the task
+    Jacobian at the operating point; None for an arm with n = m."""
+    task = scenario.task
+    n = task.model.num_positions()
+    if n <= task.num_axes:
+        return None
+    plant_rows = [i for i, name in enumerate(names) if name.startswith("plant ")]
+    q_rows, v_rows = plant_rows[:n], plant_rows[n : 2 * n]
+    J = task.pose_and_jacobian(z[q_rows])[1]
+    scale = np.linalg.norm(J, 2)
+    out = np.zeros(vectors.shape[1], bool)
+    for k in range(vectors.shape[1]):
+        if participation[plant_rows, k].sum() < 0.5:
+            continue
+        out[k] = all(
+            np.linalg.norm(J @ part) <= NULL_SPACE_TOLERANCE * scale * np.linalg.norm(part)
+            for part in (vectors[q_rows, k], vectors[v_rows, k])
+            if np.linalg.norm(part) > 0
+        )
+    return out
 
 
 def _period_two_amplitude(z0: np.ndarray, step) -> np.ndarray | None:
@@ -365,10 +405,14 @@ def format_report(linearization: Linearization, modes: int = 8) -> str:
     lines.append("      |z|   eigenvalue               f [Hz]   damping  states")
     for mode in lin.modes(modes):
         z = mode.eigenvalue
+        kind = "null space (self-motion): " if mode.null_space else ""
         lines.append(
             f"  {mode.magnitude:8.6f}   {z.real:+.6f}{z.imag:+.6f}j   {mode.frequency_hz:7.2f}"
-            f"   {mode.damping_ratio:+7.3f}  {', '.join(mode.states)}"
+            f"   {mode.damping_ratio:+7.3f}  {kind}{', '.join(mode.states)}"
         )
+    if lin.null_space is not None:
+        count = len([mode for mode in lin.modes() if mode.null_space])
+        lines.append(f"null-space (self-motion) modes: {count} of {len(lin.modes())}")
     if lin.predictions:
         lines.append("the chapter's predictions (z = exp(s P)) and the nearest computed:")
         for prediction in lin.predictions:

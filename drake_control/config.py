@@ -20,6 +20,29 @@ from drake_control.robot_file import RobotOptions, is_robot_file
 
 
 @dataclasses.dataclass
+class PostureConfig:
+    """The null-space posture of a redundant arm (n joints > m task axes).
+
+    Ours, beyond the chapter (`drake_control.null_space`): inverse dynamics
+    (7.40) and the force laws hold the self-motion with a posture torque in
+    the null space of the task; the inverse-Jacobian law (7.27) adds the
+    posture error projected into the null space of J, weighed by its own kp.
+    Unused where n = m.
+    """
+
+    target: list[float] = dataclasses.field(default_factory=list)
+    """The posture q_0, one position per joint [rad or m]; empty: the home configuration."""
+
+    kp: list[float] | float | None = None
+    """Posture gains K_p0 of 7.40 and the force laws [1/s^2] (scalar or one per
+    joint); None: w0^2 with w0 half the law's natural frequency (a posture
+    slower than the task)."""
+
+    kd: list[float] | float | None = None
+    """Posture gains K_d0 [1/s]; None: 2 damping_ratio w0."""
+
+
+@dataclasses.dataclass
 class ScenarioConfig:
     """Everything that defines a run; loadable from YAML (`yaml_load_typed`)."""
 
@@ -69,6 +92,9 @@ class ScenarioConfig:
 
     wall: WallConfig = dataclasses.field(default_factory=WallConfig)
 
+    posture: PostureConfig = dataclasses.field(default_factory=PostureConfig)
+    """The null-space posture of a redundant arm (target, gains)."""
+
     payload_mass: float = 0.0
     """A payload [kg] that the simulated robot carries at tool_tip and that
     the controller's model lacks."""
@@ -111,9 +137,10 @@ class ScenarioConfig:
     """How far inside the nominal face [m] the task reference "position" aims
     (pure position control against the wall, for comparison with 7.51)."""
 
-    slide_speed: float = 0.05
+    slide_speed: float | None = None
     """Mean tangential speed [m/s] of the pose trajectory of force-parallel
-    (a minimum-jerk profile from rest to rest, peak 1.875 times the mean)."""
+    (a minimum-jerk profile from rest to rest, peak 1.875 times the mean);
+    None: 0.05 m/s, scaled down with a small arm's reach."""
 
     sensor_filter_time_constant: float = 0.0
     """Wrist sensor low-pass time constant [s]."""
@@ -127,6 +154,13 @@ class ScenarioConfig:
     sensor_tare_time: float | None = None
     """Time [s] at which the wrist sensor is zeroed; None: never (a negative
     time, the old spelling of never, is read as None)."""
+
+    compensate_implicit_damping: bool | None = None
+    """Whether the inverse-dynamics laws (7.14, 7.40, the force laws) make up
+    for the discrete plant's implicit joint damping (it applies -D v at the
+    velocity that ends each step, which slows a light, strongly damped joint):
+    they add time_step D y to B^ y. None: where it slows some joint's response
+    by more than 1 % at the start pose (T D_i (B^-1)_ii > 0.01)."""
 
     admittance_continuous: bool = False
     """Integrate the admittance as a continuous state instead of its exact
@@ -160,6 +194,7 @@ def validate(config: ScenarioConfig) -> ScenarioConfig:
             f"has its own"
         )
     _check_robot_options(config.robot_options)
+    _check_posture(config.posture)
     spec = scenario_spec(config.controller)
     if config.reference and config.reference not in spec.references:
         raise InputError(
@@ -179,12 +214,13 @@ def validate(config: ScenarioConfig) -> ScenarioConfig:
         "damping_ratio",
         "payload_mass",
         "model_payload_mass",
-        "slide_speed",
         "force_ramp_time",
         "sensor_filter_time_constant",
         "sensor_noise",
     ):
         _check_finite_number(name, getattr(config, name), minimum=0.0)
+    if config.slide_speed is not None:
+        _check_finite_number("slide_speed", config.slide_speed, minimum=0.0)
     if config.admittance_mass is not None:
         _check_finite_number("admittance_mass", config.admittance_mass, minimum=0.0, strict=True)
     if config.admittance_damping is not None:
@@ -211,6 +247,17 @@ def _check_robot_options(options: RobotOptions):
             _check_finite_number(f"robot_options.{name}", value)
     for name, value in options.locked_joints.items():
         _check_finite_number(f"robot_options.locked_joints[{name!r}]", value)
+
+
+def _check_posture(posture: PostureConfig):
+    if not isinstance(posture, PostureConfig):
+        raise InputError(f"ScenarioConfig.posture must be a PostureConfig, got {posture!r}")
+    for value in posture.target:
+        _check_finite_number("posture.target", value)
+    for name in ("kp", "kd"):
+        gains = getattr(posture, name)
+        for value in [] if gains is None else np.atleast_1d(gains).tolist():
+            _check_finite_number(f"posture.{name}", value, minimum=0.0)
 
 
 # --------------------------------------------------------------------------

@@ -147,6 +147,28 @@ def eval_state_into(
     return x
 
 
+def joint_damping(model: MultibodyPlant) -> np.ndarray:
+    """Returns the viscous damping D [N m s/rad, N s/m] of each of `model`'s
+    velocities (by velocity index): its joints' default damping."""
+    damping = np.zeros(model.num_velocities())
+    for index in model.GetJointIndices():
+        joint = model.get_joint(index)
+        if joint.num_velocities() == 1:
+            damping[joint.velocity_start()] = joint.default_damping()
+    return damping
+
+
+def implicit_damping_share(model: MultibodyPlant, q, step: float) -> float:
+    """Returns max_i T D_i (B^-1(q))_ii: by how much (a fraction) a discrete
+    plant of step T = `step` [s], which applies the joint damping D
+    implicitly, slows the most affected joint's response to a torque at
+    configuration `q` (a joint alone: B_i a = u - D_i (v + T a))."""
+    context = model.CreateDefaultContext()
+    model.SetPositions(context, np.asarray(q, dtype=float))
+    mobility = np.diag(np.linalg.inv(model.CalcMassMatrix(context)))
+    return float(np.max(step * joint_damping(model) * mobility, initial=0.0))
+
+
 class ModelBasedController(LeafSystem):
     """Base of the library's controllers: a model, its state input, the actuation output.
 
@@ -176,6 +198,8 @@ class ModelBasedController(LeafSystem):
         self._model_context = model.CreateDefaultContext()
         self._model_is_continuous = model.time_step() == 0.0
         self._forces = MultibodyForces(model)
+        self.implicit_damping_step = 0.0
+        self._implicit_damping = None
         # u = B^T tau; None where B is the identity (actuators in joint order).
         self._actuation_from_generalized = None if np.array_equal(B, np.eye(B.shape[0])) else B.T
         n = model.num_velocities()
@@ -210,6 +234,16 @@ class ModelBasedController(LeafSystem):
             self._model_is_continuous,
         )
 
+    def _use_implicit_damping(self, step: float):
+        """Makes `_inverse_dynamics` add T D vdot for the plant step T = `step` [s]
+        (0: not), D the model's joint damping (`joint_damping`)."""
+        self.implicit_damping_step = float(as_gain("implicit_damping_step", step, 1)[0])
+        self._implicit_damping = (
+            self.implicit_damping_step * joint_damping(self._model)
+            if self.implicit_damping_step > 0
+            else None
+        )
+
     def _gravity(self) -> np.ndarray:
         """Returns g^(q) = -tau_g(q) at the model context."""
         tau_g = self._model.CalcGravityGeneralizedForces(self._model_context)
@@ -221,10 +255,16 @@ class ModelBasedController(LeafSystem):
 
         n^ holds Coriolis and centripetal terms, joint viscous friction and
         gravity: what CalcForceElementsContribution and CalcInverseDynamics
-        give together.
+        give together. With an implicit damping step T (`_use_implicit_damping`)
+        it adds T D vdot: a discrete plant applies the joint damping -D v at
+        the velocity that ends its step, v + T vdot, so that
+        (B^ + T D) vdot + n^ is what makes it accelerate by vdot.
         """
         self._model.CalcForceElementsContribution(self._model_context, self._forces)
-        return self._model.CalcInverseDynamics(self._model_context, vdot, self._forces)
+        tau = self._model.CalcInverseDynamics(self._model_context, vdot, self._forces)
+        if self._implicit_damping is not None:
+            tau += self._implicit_damping * vdot
+        return tau
 
     def _CalcActuation(self, context: Context, output: BasicVector):
         tau = check_finite(self, context, "the actuation", self._calc_actuation, context)

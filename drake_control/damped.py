@@ -49,14 +49,51 @@ def damped_solve(J: np.ndarray, b: np.ndarray, threshold: float, max_damping: fl
                 return J_inv @ b
         except np.linalg.LinAlgError:
             pass
+    if rows < columns:
+        JJt = J @ J.T
+        damping2 = _right_inverse_damping_squared(J, JJt, threshold, max_damping)
+        JJt[np.diag_indices_from(JJt)] += damping2
+        return J.T @ np.linalg.solve(JJt, b)
     s_min = np.linalg.svd(J, compute_uv=False)[-1]
     damping2 = _damping_squared(s_min, threshold, max_damping)
     if damping2 == 0.0 and rows == columns:
         return np.linalg.solve(J, b)
-    if rows <= columns:
-        JJt = J @ J.T
-        JJt[np.diag_indices_from(JJt)] += damping2
-        return J.T @ np.linalg.solve(JJt, b)
     JtJ = J.T @ J
     JtJ[np.diag_indices_from(JtJ)] += damping2
     return np.linalg.solve(JtJ, J.T @ b)
+
+
+def _right_inverse_damping_squared(
+    J: np.ndarray, JJt: np.ndarray, threshold: float, max_damping: float
+) -> float:
+    """lambda^2 for a wide J (m < n) from its smallest singular value, whose
+    square is the smallest eigenvalue of J J^T: a Frobenius norm of
+    (J J^T)^-1 below 1 / threshold^2 proves s_min > threshold without an SVD."""
+    try:
+        entries = np.linalg.inv(JJt).ravel()
+        if entries.dot(entries) * threshold**4 < 1.0:
+            return 0.0
+    except np.linalg.LinAlgError:
+        pass
+    return _damping_squared(np.linalg.svd(J, compute_uv=False)[-1], threshold, max_damping)
+
+
+def damped_weighted_solve(
+    J: np.ndarray, B: np.ndarray, b: np.ndarray, threshold: float, max_damping: float
+) -> np.ndarray:
+    """Returns J# b for a wide J (m < n), J# = B^-1 J^T (J B^-1 J^T)^-1 the
+    dynamically consistent generalized inverse (B the joint-space inertia).
+
+    Below the singular-value `threshold` of J it is damped as `damped_solve`
+    damps J^+: lambda^2 is added to J B^-1 J^T scaled by
+    tr(J B^-1 J^T) / tr(J J^T), the mean inverse inertia that the task sees,
+    so that for B = b I this is exactly the damped least-squares J^+.
+    """
+    B_inv_Jt = np.linalg.solve(B, J.T)
+    mobility = J @ B_inv_Jt  # (J B^-1 J^T) = Lambda^-1
+    JJt = J @ J.T
+    damping2 = _right_inverse_damping_squared(J, JJt, threshold, max_damping)
+    if damping2 > 0.0:
+        scale = np.trace(mobility) / np.trace(JJt)
+        mobility[np.diag_indices_from(mobility)] += damping2 * scale
+    return B_inv_Jt @ np.linalg.solve(mobility, b)

@@ -9,6 +9,15 @@ import numpy as np
 from drake_control.errors import InputError
 
 
+class UnreachablePose(InputError):
+    """The inverse kinematics did not reach its target; `error` is the pose
+    error x~ where it stopped (the task's axes)."""
+
+    def __init__(self, message: str, error: np.ndarray):
+        super().__init__(message)
+        self.error = error
+
+
 def solve_ik(
     task,
     x_r: Sequence[float],
@@ -155,11 +164,12 @@ def _newton(task, x_r, q, x, J, tolerance: float, max_iterations: int):
         else:
             break
         q, x, error, J = q_new, x_new, error_new, J_new
-    raise InputError(
+    raise UnreachablePose(
         f"inverse kinematics did not converge to x_r = {np.round(x_r, 6).tolist()} "
         f"({task.axes}): residual {np.linalg.norm(error):.3g} after {max_iterations} "
         f"iterations from q_guess {np.round(np.asarray(q_start, float), 4).tolist()}; "
-        f"the target may be out of reach or behind a joint limit"
+        f"the target may be out of reach or behind a joint limit",
+        error,
     )
 
 

@@ -111,6 +111,12 @@ class JointInverseDynamicsController(_JointController):
     ``y = q''_r + Kp (q_r - q) + Kd (q'_r - q')``; with a perfect model the
     error obeys ``e'' + Kd e' + Kp e = 0`` (7.19).
 
+    On a discrete plant whose joint damping D is stiff against a joint's
+    inertia (T D_i (B^-1)_ii not small at the plant's step T), the plant's
+    implicit damping slows that joint's response to u; `implicit_damping_step`
+    = T adds T D y to B^ y to make up for it (ours; the chapter's law is
+    continuous, T = 0).
+
     .. pydrake_system::
 
         name: JointInverseDynamicsController
@@ -125,10 +131,13 @@ class JointInverseDynamicsController(_JointController):
         model: the controller's model (B^ and n^).
         kp: position gains [1/s^2], a scalar or one per joint.
         kd: velocity gains [1/s], a scalar or one per joint.
+        implicit_damping_step: the simulated plant's step T [s] over which it
+            applies the model's joint damping implicitly; 0: none (7.14).
     """
 
-    def __init__(self, model: MultibodyPlant, kp, kd):
+    def __init__(self, model: MultibodyPlant, kp, kd, *, implicit_damping_step: float = 0.0):
         super().__init__(model, kp, kd)
+        self._use_implicit_damping(implicit_damping_step)
         self._desired_acceleration = self.DeclareVectorInputPort("desired_acceleration", self._n)
 
     def get_input_port_desired_acceleration(self) -> InputPort:

@@ -13,8 +13,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 
-from drake_control.controller_base import as_gain
-from drake_control.errors import InputError
+from drake_control.controller_base import as_gain, implicit_damping_share
 from drake_control.gains import joint_gains, task_gains, unit_gains
 from drake_control.joint_control import (
     JointInverseDynamicsController,
@@ -33,6 +32,17 @@ if TYPE_CHECKING:
     from drake_control.config import ScenarioConfig
 
 
+IMPLICIT_DAMPING_SHARE = 0.01
+"""Where the discrete plant's implicit joint damping slows some joint's
+response by more than this share, the inverse-dynamics laws make up for it
+by default (`ScenarioConfig.compensate_implicit_damping`)."""
+
+
+POSTURE_SPEED = 0.5
+"""The null-space posture's natural frequency over the task's: slower than
+the task, so that it never competes with it (and its poles stand apart)."""
+
+
 @dataclasses.dataclass
 class LawSetup:
     """What the controller factories need."""
@@ -43,10 +53,29 @@ class LawSetup:
     model: MultibodyPlant
     task: TaskSpace
     q0: np.ndarray
+    """The start configuration."""
+    home_q: np.ndarray
+    """The home configuration (the IK of the home pose)."""
 
     def bandwidth(self) -> tuple[float, float]:
         omega = self.config.natural_frequency or self.natural_frequency
         return omega, self.config.damping_ratio
+
+    def posture_target(self) -> np.ndarray:
+        """The null-space posture q_0 of a redundant arm: the configured target,
+        else the home configuration."""
+        target = self.config.posture.target
+        return np.asarray(target, float) if target else self.home_q
+
+    def implicit_damping_step(self) -> float:
+        """The plant step T [s] whose implicit joint damping the inverse-dynamics
+        laws make up for (0: none): the configured choice, else where the share
+        exceeds IMPLICIT_DAMPING_SHARE at the start."""
+        step = self.config.time_step
+        compensate = self.config.compensate_implicit_damping
+        if compensate is None:
+            compensate = implicit_damping_share(self.model, self.q0, step) > IMPLICIT_DAMPING_SHARE
+        return step if compensate else 0.0
 
     def optional_kd(self):
         """The configured damping of the P laws 7.23 and 7.27 (off unless given)."""
@@ -78,7 +107,9 @@ def pd_gravity(setup: LawSetup):
 
 def joint_inverse_dynamics(setup: LawSetup):
     kp, kd = setup.gains(unit_gains(setup.model.num_velocities(), *setup.bandwidth()))
-    return JointInverseDynamicsController(setup.model, kp, kd)
+    return JointInverseDynamicsController(
+        setup.model, kp, kd, implicit_damping_step=setup.implicit_damping_step()
+    )
 
 
 def transposed_jacobian(setup: LawSetup):
@@ -88,23 +119,11 @@ def transposed_jacobian(setup: LawSetup):
     return TransposedJacobianController(setup.task, kp, setup.optional_kd())
 
 
-def _require_square_jacobian(setup: LawSetup, equation: str):
-    """The laws with J^-1 take an arm with as many joints as task axes: for a
-    redundant one the chapter's J^-1 does not exist (a pseudo-inverse would
-    leave its self-motion uncontrolled), so they refuse it."""
-    n, m = setup.model.num_velocities(), setup.task.num_axes
-    if n != m:
-        raise InputError(
-            f"{setup.config.controller} ({equation}) needs J^-1, and this robot has n = {n} "
-            f"joints for m = {m} task axes; task-transposed-jacobian (7.23), task-pd-gravity "
-            f"(7.30) and the joint-space laws take it"
-        )
-
-
 def inverse_jacobian(setup: LawSetup):
-    _require_square_jacobian(setup, "7.27")
     kp, _ = setup.gains(joint_gains(setup.model, setup.q0, *setup.bandwidth()), uses_kd=False)
-    return InverseJacobianController(setup.task, kp, setup.optional_kd())
+    return InverseJacobianController(
+        setup.task, kp, setup.optional_kd(), posture_target=setup.posture_target()
+    )
 
 
 def task_pd_gravity(setup: LawSetup):
@@ -113,8 +132,17 @@ def task_pd_gravity(setup: LawSetup):
 
 
 def task_inverse_dynamics(setup: LawSetup):
-    _require_square_jacobian(setup, "7.40" if setup.family == "task" else "7.40, 7.46")
     kp, kd = setup.gains(unit_gains(setup.task.num_axes, *setup.bandwidth()))
+    posture = setup.config.posture
+    omega, zeta = setup.bandwidth()
+    posture_kp, posture_kd = unit_gains(setup.model.num_velocities(), omega * POSTURE_SPEED, zeta)
     return TaskInverseDynamicsController(
-        setup.task, kp, kd, use_measured_force=setup.family == "force"
+        setup.task,
+        kp,
+        kd,
+        use_measured_force=setup.family == "force",
+        posture_target=setup.posture_target(),
+        posture_kp=posture_kp if posture.kp is None else posture.kp,
+        posture_kd=posture_kd if posture.kd is None else posture.kd,
+        implicit_damping_step=setup.implicit_damping_step(),
     )

@@ -30,6 +30,9 @@ ROBOTS = ("arm6", "planar2")
 """The shipped robots' names; `add_robot` and `make_controller_model` also
 take the path of a URDF or SDF file (`drake_control.robot_file`)."""
 
+DEFAULT_WALL_DISTANCE = 0.6
+"""[m] The wall's nominal face where `WallConfig.distance` is None."""
+
 TOOL_FRAME = TOOL_TIP
 SENSOR_JOINT = "ft_sensor"
 _DRAKE_NS = "http://drake.mit.edu"
@@ -216,8 +219,10 @@ class WallConfig:
     `offset` is the error of that belief (true minus nominal) [m].
     """
 
-    distance: float = 0.6
-    """Nominal x of the contact face in world [m]."""
+    distance: float | None = None
+    """Nominal x of the contact face in world [m]; None: 0.6 m
+    (`DEFAULT_WALL_DISTANCE`), or for a robot from a file, placed from its
+    reach by the scenario builder (`drake_control.robot_setups`)."""
 
     offset: float = 0.0
     """True minus nominal position of the face [m], unknown to controllers."""
@@ -234,6 +239,8 @@ class WallConfig:
     def __post_init__(self):
         for name in ("distance", "offset", "hydroelastic_modulus", "dissipation", "friction"):
             value = getattr(self, name)
+            if name == "distance" and value is None:
+                continue
             if isinstance(value, bool) or not isinstance(value, numbers.Real):
                 raise InputError(f"WallConfig.{name} must be a number, got {value!r}")
             if not np.isfinite(value):
@@ -247,9 +254,15 @@ class WallConfig:
                 raise InputError(f"WallConfig.{name} must be >= 0, got {getattr(self, name)}")
 
     @property
+    def nominal_x(self) -> float:
+        """The x of the contact face the controllers believe in [m]: `distance`,
+        or DEFAULT_WALL_DISTANCE where it is None."""
+        return DEFAULT_WALL_DISTANCE if self.distance is None else self.distance
+
+    @property
     def surface_x(self) -> float:
         """True x of the contact face in world [m]."""
-        return self.distance + self.offset
+        return self.nominal_x + self.offset
 
 
 def _wall_sdf(wall: WallConfig) -> str:

@@ -80,6 +80,18 @@ def predictions(scenario: Scenario, period: float, stiffness: float | None) -> l
                 out.append(
                     Prediction(f"{equation} axis {axis}: s^2 + {d:g} s + {p:g}", np.exp(s * period))
                 )
+    posture = getattr(controller, "posture", None)
+    if posture is not None and kd is not None and np.ptp(posture.kp) == np.ptp(posture.kd) == 0:
+        # q'' = N y_0: each self-motion follows e'' + K_d0 e' + K_p0 e = 0.
+        p, d = float(posture.kp[0]), float(posture.kd[0])
+        count = scenario.task.model.num_velocities() - scenario.task.num_axes
+        for s in np.roots([1.0, d, p]):
+            out.append(
+                Prediction(
+                    f"null-space posture ({count} self-motion): s^2 + {d:g} s + {p:g}",
+                    np.exp(s * period),
+                )
+            )
     if family == "force":
         admittance = scenario.admittance
         normal = scenario.task.axes.index("x")

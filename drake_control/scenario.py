@@ -132,8 +132,6 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
         **robot_model,
     )
     add_payload(plant, robot, config.payload_mass)
-    add_wall(plant, config.wall)
-    plant.Finalize()
     radius = tip_radius(plant, scene_graph, robot)
 
     model = make_controller_model(
@@ -143,6 +141,11 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
         **robot_model,
     )
     setup_of_robot = robot_setup(config, model, radius)
+    if config.wall.distance is None:  # the scene's own: where the setup faces
+        wall = dataclasses.replace(config.wall, distance=setup_of_robot.wall_distance)
+        config = dataclasses.replace(config, wall=wall)
+    add_wall(plant, config.wall)
+    plant.Finalize()
     task = TaskSpace(model, axes=setup_of_robot.axes)
     home_q = task.solve_ik(setup_of_robot.home_pose, setup_of_robot.ik_guess)
     n = model.num_positions()
@@ -187,7 +190,7 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
     # The start state lives in the diagram's default context, so a plain
     # Simulator(diagram) runs the scenario.
     plant.SetDefaultPositions(robot, q0)
-    setup = LawSetup(config, spec.family, spec.natural_frequency, model, task, q0)
+    setup = LawSetup(config, spec.family, spec.natural_frequency, model, task, q0, home_q)
     controller = builder.AddNamedSystem(config.controller, spec.make(setup))
     state_port = plant.get_state_output_port(robot)
     builder.Connect(state_port, controller.get_input_port_estimated_state())

@@ -5,7 +5,9 @@ components of ``[x y z phi theta psi]`` of the tool tip). Where a law needs
 ``J^-1`` it uses the damped least-squares inverse of `drake_control.damped`: the
 exact inverse while the smallest singular value of J is above
 `singular_value_threshold`, and a bounded one below it, so a singular pose
-gives finite torques, never NaN.
+gives finite torques, never NaN. On a redundant arm (n joints > m axes) the
+J^-1 laws use a generalized inverse and hold a joint posture in the null
+space of J (`drake_control.null_space`: ours, beyond the chapter).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from drake_control.controller_base import (
 from drake_control.damped import damped_solve
 from drake_control.errors import InputError
 from drake_control.kinematics import TaskSpace
+from drake_control.null_space import Posture, posture_displacement
 
 
 class _TaskController(ModelBasedController):
@@ -36,6 +39,18 @@ class _TaskController(ModelBasedController):
 
     def get_input_port_desired_pose(self) -> InputPort:
         return self._desired_pose
+
+    def _require_right_inverse(self):
+        """The J^-1 laws need m <= n: refuses more task axes than joints."""
+        if self._m > self._n:
+            raise InputError(
+                f"{type(self).__name__} needs J^-1 or a right inverse of J, and the task has "
+                f"m = {self._m} axes for n = {self._n} joints; give at most {self._n} task axes"
+            )
+
+    def _default_posture(self) -> np.ndarray:
+        """q_0 where none is given: the model's default positions."""
+        return self._model.GetPositions(self._model.CreateDefaultContext())
 
     def _pose_error(self, context: Context, x: np.ndarray) -> np.ndarray:
         """Returns x~ = x_r - x (eq. 7.21), angles wrapped.
@@ -102,6 +117,10 @@ class InverseJacobianController(_TaskController):
     ``q~ = J^-1(q) x~`` and ``u = Kp q~ - Kd q'``. With the default
     ``kd = 0`` this is the chapter's pure P law; at rest
     ``Kp J^-1 x~ = g(q)``. J^-1 is damped near singularities (module doc).
+    On a redundant arm (n > m; ours, beyond the chapter)
+    ``q~ = J^+ x~ + (I - J^+ J) (q_0 - q)``: the damped right
+    pseudo-inverse plus the posture error in the null space of J
+    (`drake_control.null_space`), weighed by the same Kp.
 
     .. pydrake_system::
 
@@ -113,12 +132,14 @@ class InverseJacobianController(_TaskController):
         - actuation
 
     Args:
-        task: the controlled TaskSpace (m = n axes) of the controller's model.
+        task: the controlled TaskSpace (m <= n axes) of the controller's model.
         kp: joint gains [N m/rad], a scalar or n numbers.
         kd: optional joint damping [N m s/rad] (not in the chapter).
         singular_value_threshold: smallest singular value of J below which
             the inverse is damped.
         max_damping: the damping factor at an exact singularity.
+        posture_target: q_0 for n > m [rad or m], n numbers (default: the
+            model's default positions); unused for n = m.
     """
 
     def __init__(
@@ -128,16 +149,36 @@ class InverseJacobianController(_TaskController):
         kd=0.0,
         singular_value_threshold: float = 0.02,
         max_damping: float = 0.05,
+        *,
+        posture_target=None,
     ):
         super().__init__(task)
+        self._require_right_inverse()
         self.kp = as_gain("kp", kp, self._n)
         self.kd = as_gain("kd", kd, self._n)
         self._inverse = _DampedInverse(singular_value_threshold, max_damping)
+        self.posture = (
+            Posture.for_model(self._n, posture_target, 0.0, 0.0, self._default_posture())
+            if self._n > self._m
+            else None
+        )
 
     def _calc_actuation(self, context: Context) -> np.ndarray:
-        v = self._eval_state(context)[self._n :]
+        x_state = self._eval_state(context)
+        v = x_state[self._n :]
         x, J, _ = self.task.kinematics(self._model_context, with_bias=False)
-        q_error = self._inverse.solve(J, self._pose_error(context, x))
+        x_error = self._pose_error(context, x)
+        if self.posture is None:
+            q_error = self._inverse.solve(J, x_error)
+        else:
+            inverse = self._inverse
+            q_error = posture_displacement(
+                J,
+                x_error,
+                self.posture.target - x_state[: self._n],
+                inverse.singular_value_threshold,
+                inverse.max_damping,
+            )
         return self.kp * q_error - self.kd * v
 
 
@@ -189,6 +230,14 @@ class TaskInverseDynamicsController(_TaskController):
     force the tool exerts on the environment) is added as ``+ J^T f``
     (eq. 7.46), which cancels the contact force's effect on the arm (7.44).
 
+    On a redundant arm (n > m; ours, beyond the chapter) J^-1 becomes the
+    dynamically consistent J# = B^-1 J^T (J B^-1 J^T)^-1 and a posture
+    torque N^T B^ y_0 with N = I - J# J, y_0 = K_p0 (q_0 - q) - K_d0 q' holds
+    the self-motion, leaving the task dynamics above unchanged
+    (`drake_control.null_space`). `implicit_damping_step` makes up for a
+    discrete plant's implicit joint damping, as in
+    `JointInverseDynamicsController`.
+
     .. pydrake_system::
 
         name: TaskInverseDynamicsController
@@ -202,11 +251,18 @@ class TaskInverseDynamicsController(_TaskController):
         - actuation
 
     Args:
-        task: the controlled TaskSpace (m = n axes) of the controller's model.
+        task: the controlled TaskSpace (m <= n axes) of the controller's model.
         kp: position gains [1/s^2], a scalar or m numbers.
         kd: velocity gains [1/s], a scalar or m numbers.
         use_measured_force: add J^T f of the measured force (7.46).
         singular_value_threshold, max_damping: of the damped J^-1.
+        posture_target: q_0 for n > m [rad or m], n numbers (default: the
+            model's default positions); unused for n = m.
+        posture_kp, posture_kd: K_p0 [1/s^2] and K_d0 [1/s], scalars or n
+            numbers (default: a posture at half the task's bandwidth, the
+            mean of kp / 4 and of kd / 2).
+        implicit_damping_step: the simulated plant's step T [s] over which it
+            applies the model's joint damping implicitly; 0: none (7.40).
     """
 
     def __init__(
@@ -217,10 +273,28 @@ class TaskInverseDynamicsController(_TaskController):
         use_measured_force: bool = False,
         singular_value_threshold: float = 0.02,
         max_damping: float = 0.05,
+        *,
+        posture_target=None,
+        posture_kp=None,
+        posture_kd=None,
+        implicit_damping_step: float = 0.0,
     ):
         super().__init__(task)
+        self._require_right_inverse()
+        self._use_implicit_damping(implicit_damping_step)
         self.kp = as_gain("kp", kp, self._m)
         self.kd = as_gain("kd", kd, self._m)
+        self.posture = (
+            Posture.for_model(
+                self._n,
+                posture_target,
+                self.kp.mean() / 4 if posture_kp is None else posture_kp,
+                self.kd.mean() / 2 if posture_kd is None else posture_kd,
+                self._default_posture(),
+            )
+            if self._n > self._m
+            else None
+        )
         self.use_measured_force = bool(use_measured_force)
         self._inverse = _DampedInverse(singular_value_threshold, max_damping)
         self._desired_velocity = self.DeclareVectorInputPort("desired_velocity", self._m)
@@ -246,7 +320,8 @@ class TaskInverseDynamicsController(_TaskController):
         return self._measured_force
 
     def _calc_actuation(self, context: Context) -> np.ndarray:
-        v = self._eval_state(context)[self._n :]
+        x_state = self._eval_state(context)
+        v = x_state[self._n :]
         x, J, Jdot_v = self.task.kinematics(self._model_context, v=v)
         velocity_error = self._desired_velocity.Eval(context) - J @ v
         x_ddot = (
@@ -254,7 +329,19 @@ class TaskInverseDynamicsController(_TaskController):
             + self.kd * velocity_error
             + self.kp * self._pose_error(context, x)
         )
-        y = self._inverse.solve(J, x_ddot - Jdot_v)
+        if self.posture is None:
+            y = self._inverse.solve(J, x_ddot - Jdot_v)
+        else:
+            inverse = self._inverse
+            y = self.posture.task_acceleration_with_posture(
+                J,
+                self._model.CalcMassMatrix(self._model_context),
+                x_ddot - Jdot_v,
+                x_state[: self._n],
+                v,
+                inverse.singular_value_threshold,
+                inverse.max_damping,
+            )
         u = self._inverse_dynamics(y)
         if self._measured_force is not None:
             u = u + J.T @ self._measured_force.Eval(context)

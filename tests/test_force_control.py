@@ -268,7 +268,7 @@ def test_sensor_noise_is_seeded_and_filtered():
 def test_wall_config_round_trips_through_replace():
     config = load_scenario("force-direct", robot="planar2")
     moved = dataclasses.replace(config, wall=dataclasses.replace(config.wall, offset=0.01))
-    assert moved.wall.surface_x == pytest.approx(config.wall.distance + 0.01)
+    assert moved.wall.surface_x == pytest.approx(config.wall.nominal_x + 0.01)
 
 
 @pytest.mark.slow

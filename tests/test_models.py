@@ -326,7 +326,8 @@ def test_wall_config_rejects_bad_values(kwargs):
 def test_wall_config_defaults_are_valid():
     wall = WallConfig()
     assert wall.hydroelastic_modulus > 0 and wall.dissipation >= 0
-    assert wall.surface_x == wall.distance + wall.offset
+    assert wall.distance is None and wall.nominal_x == 0.6, "None: the default face"
+    assert wall.surface_x == wall.nominal_x + wall.offset
 
 
 # -- The controller model -----------------------------------------------------
