@@ -44,7 +44,15 @@ def _replay_loop(scenario, actuation: np.ndarray, shift: int, weld_read: bool = 
     Python sensor in the loop."""
     config = scenario.config
     builder = DiagramBuilder()
-    plant, instance = add_scene(builder, config.wall, config.payload_mass, config.time_step)
+    plant, instance = add_scene(
+        builder,
+        config.wall,
+        config.payload_mass,
+        config.time_step,
+        config.robot,
+        config.flange,
+        config.robot_options,
+    )
     samples = actuation[shift:]
     samples = np.vstack([samples, samples[-1:]])
     breaks = (np.arange(samples.shape[0] + 1) - 0.5) * config.time_step

@@ -51,7 +51,7 @@ JOINT_NATURAL_FREQUENCY = SCENARIOS["joint-pd"].natural_frequency
 """[rad/s], the joint scenarios' default."""
 TASK_SCENARIOS = CLI_SECTIONS["task"]
 FORCE_SCENARIOS = CLI_SECTIONS["force"]
-SECTIONS = ("joint", "task", "force", "growth", "memory", "sweep")
+SECTIONS = ("joint", "task", "force", "redundancy", "growth", "memory", "sweep")
 
 # Targets (the issue): limit, aim.
 JOINT_FLOOR_RATIO_LIMIT = 1.05
@@ -134,10 +134,15 @@ def add_scene(
     wall: WallConfig | None = None,
     payload_mass: float = 0.0,
     time_step: float = TIME_STEP,
+    robot: str = ROBOT,
+    flange: str = "",
+    options=None,
 ):
-    """The scenarios' scene: the discrete plant (SAP, hydroelastic) with arm6 and the wall."""
+    """The scenarios' scene: the discrete plant (SAP, hydroelastic) with the
+    robot (arm6 by default; `flange` and `options` for a robot from a file)
+    and the wall."""
     plant, _ = AddMultibodyPlant(plant_config(time_step), builder)
-    instance = add_robot(plant, ROBOT)
+    instance = add_robot(plant, robot, flange=flange, options=options)
     if payload_mass:
         from drake_control.models import add_payload
 

@@ -31,6 +31,10 @@ task / force
     same scene, the real-time factor, the plant's share of the time, and an
     cProfile run that says which of the library's Python functions the
     rest goes to.
+redundancy
+    The force loop's controller (7.40 + 7.46) per evaluation on a 7-joint
+    arm (J# and the null-space posture) against a 6-joint one, and the
+    7-joint arm's force loop in plants.
 growth
     Wall time for 1, 4 and 16 simulated seconds (force-parallel pressing on
     the wall), and per-second chunks of the longest run.
@@ -59,6 +63,7 @@ from pathlib import Path
 from bench_growth import bench_growth, print_growth
 from bench_joint import bench_joint, print_joint
 from bench_memory import bench_memory, print_memory
+from bench_redundancy import NULL_SPACE_COST_LIMIT, bench_redundancy, print_redundancy
 from bench_scenarios import bench_scenario, print_scenarios
 from bench_sweep import SWEEP_THROUGHPUT_LIMIT, bench_sweep, print_sweep
 from harness import (
@@ -132,6 +137,16 @@ def evaluate_targets(results: dict) -> list[dict]:
                 v <= MAKE_RESULT_SHARE_LIMIT,
                 None,
             )
+    if "redundancy" in results:
+        v = results["redundancy"]["cost_ratio"]
+        add(
+            "redundancy: controller per evaluation, 7-joint arm / 6-joint arm",
+            v,
+            f"<= {NULL_SPACE_COST_LIMIT}",
+            None,
+            v <= NULL_SPACE_COST_LIMIT,
+            None,
+        )
     if "growth" in results:
         v = results["growth"]["nonlinearity"]
         add(
@@ -224,6 +239,9 @@ def main(argv: list[str] | None = None) -> int:
                 )
             }
             print_scenarios("Force control at 500 Hz (information)", results["force_500_hz"], True)
+    if "redundancy" in sections:
+        results["redundancy"] = bench_redundancy(settings)
+        print_redundancy(results["redundancy"])
     if "growth" in sections:
         results["growth"] = bench_growth(settings)
         print_growth(results["growth"])

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.common.eigen_geometry import AngleAxis
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame, ModelInstanceIndex, WeldJoint
@@ -104,14 +104,7 @@ def add_robot_file(
         raise InputError(f"robot file {path!r} does not exist")
     description = prepare_description(file, path, mass_scale, set(options.locked_joints))
     efforts = description.efforts
-    parser = Parser(plant)
-    _add_packages(parser, file, description.text, options.packages)
-    instances = add_description(parser, description)
-    if len(instances) != 1:
-        raise InputError(f"{path}: holds {len(instances)} models; a robot file holds one")
-    (robot,) = instances
-    _lock_joints(plant, robot, options.locked_joints, path)
-    _weld_base(plant, robot, X_WB or RigidTransform(), path)
+    robot = _add_arm(plant, file, path, description, options, X_WB or RigidTransform())
     tool_name = tool_instance_name(plant.GetModelInstanceName(robot))
     if options.tool_frame:
         # The model's own tool: its frame is the tip, and nothing is added.
@@ -125,8 +118,78 @@ def add_robot_file(
     (tool,) = Parser(plant).AddModelsFromString(tool_sdf, "sdf")
     plant.RenameModelInstance(tool, tool_name)
     tool_frame = plant.GetBodyByName("tool", tool).body_frame()
-    plant.AddJoint(WeldJoint(sensor_joint, flange_frame, tool_frame, RigidTransform()))
+    mount = tool_mount(file, path, description, options, flange)
+    plant.AddJoint(WeldJoint(sensor_joint, flange_frame, tool_frame, mount))
     return robot
+
+
+def _add_arm(plant, file: Path, path: str, description, options: RobotOptions, X_WB):
+    """Parses the prepared `description` into `plant`, locks the locked joints
+    and welds the base; returns the robot's model instance."""
+    parser = Parser(plant)
+    _add_packages(parser, file, description.text, options.packages)
+    instances = add_description(parser, description)
+    if len(instances) != 1:
+        raise InputError(f"{path}: holds {len(instances)} models; a robot file holds one")
+    (robot,) = instances
+    _lock_joints(plant, robot, options.locked_joints, path)
+    _weld_base(plant, robot, X_WB, path)
+    return robot
+
+
+def tool_mount(file: Path, path: str, description, options: RobotOptions, flange: str):
+    """The tool's pose in the flange frame: along the flange's z (the convention
+    of a tool flange: UR's tool0, the Panda's link8, the xArm's link_eef), or,
+    where the wrist's last joint turns about another axis of the flange frame
+    (the Unitree Z1's link06: x), along that axis, outward (away from the joint
+    before it), so that the tool rolls with the wrist."""
+    key = (description.text, flange, tuple(sorted(options.locked_joints.items())))
+    if key not in _MOUNTS:
+        _MOUNTS[key] = _mount_along_the_last_axis(file, path, description, options, flange)
+    return _MOUNTS[key]
+
+
+_MOUNTS: dict[tuple, RigidTransform] = {}
+"""The tool mounts, by description, flange and locks (a parse and a finalize each)."""
+
+
+def _mount_along_the_last_axis(file, path, description, options, flange) -> RigidTransform:
+    model = MultibodyPlant(0.0)
+    robot = _add_arm(model, file, path, description, options, RigidTransform())
+    frame = _frame(model, robot, flange, "flange frame (--flange FRAME)", path)
+    arm = _arm_joints(model, robot, frame, path)
+    model.Finalize()
+    last = arm[-1]
+    if last.type_name() != "revolute":
+        return RigidTransform()
+    context = model.CreateDefaultContext()
+    X_WF = frame.CalcPoseInWorld(context)
+    X_WM = last.frame_on_child().CalcPoseInWorld(context)
+    axis_W = X_WM.rotation() @ last.revolute_axis()
+    axis_F = X_WF.rotation().inverse() @ axis_W
+    if abs(axis_F[2]) > 1.0 - 1e-9:  # the flange's z is the wrist's axis
+        return RigidTransform()
+    before = (
+        arm[-2].frame_on_child().CalcPoseInWorld(context).translation() if len(arm) > 1 else None
+    )
+    outward = 0.0 if before is None else axis_W @ (X_WM.translation() - before)
+    if abs(outward) < 1e-9:
+        outward = axis_W @ (X_WF.translation() - X_WM.translation())
+    if abs(outward) < 1e-9:
+        return RigidTransform()
+    return RigidTransform(_tool_axes(np.sign(outward) * axis_F), np.zeros(3))
+
+
+def _tool_axes(z: np.ndarray) -> RotationMatrix:
+    """R_FT whose z is the unit vector `z` of the flange frame F. Along a flange
+    axis +-e_i, x is +-e_(i+1) and y is e_(i+2) (cyclic): a tool along +x of a
+    flange that stands as world then has arm6's home angles (pi/2, 0, pi/2)."""
+    i = int(np.argmax(np.abs(z)))
+    if abs(abs(z[i]) - 1.0) > 1e-9:
+        return RotationMatrix.MakeFromOneVector(z, 2)
+    sign, x, y = np.sign(z[i]), np.zeros(3), np.zeros(3)
+    x[(i + 1) % 3], y[(i + 2) % 3] = sign, 1.0
+    return RotationMatrix(np.column_stack([x, y, sign * np.eye(3)[i]]))
 
 
 def _frame(plant, robot, name: str, what: str, path: str):

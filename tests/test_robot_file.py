@@ -166,17 +166,6 @@ def test_panda_task_pd_gravity_brings_the_tool_to_its_pose():
     assert error < 1.5e-3, f"position error {error:.2e} m"
 
 
-@pytest.mark.parametrize(
-    "name", ["task-inverse-jacobian", "task-inverse-dynamics", "force-direct", "force-parallel"]
-)
-def test_the_laws_with_an_inverse_jacobian_refuse_a_redundant_arm_in_one_line(name):
-    with pytest.raises(InputError) as error:
-        build_scenario(panda(name))
-    message = str(error.value)
-    assert "\n" not in message and name in message and "J^-1" in message
-    assert "n = 7 joints for m = 6 task axes" in message
-
-
 # -- What cannot be taken: one line that says why -------------------------------
 
 
