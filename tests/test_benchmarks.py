@@ -73,7 +73,8 @@ def test_smoke_writes_every_section(smoke):
     assert set(document) >= {"meta", "results", "targets"}
     assert document["meta"]["mode"] == "smoke"
     results = document["results"]
-    assert set(results) == {"joint", "task", "force", "growth", "memory", "sweep"}
+    assert set(results) == {"joint", "task", "force", "redundancy", "growth", "memory", "sweep"}
+    assert set(results["redundancy"]["arms"]) == {"Panda (7 joints)", "UR5 (6 joints)"}
     assert results["sweep"]["all_ok"] and results["sweep"]["throughput_ratio"] > 0
     assert set(results["joint"]) == set(JOINT_PAIRS)
     assert set(results["task"]) == set(TASK_SCENARIOS)
@@ -122,8 +123,9 @@ def test_every_target_is_reported(smoke):
     stdout, document = smoke
     names = [t["name"] for t in document["targets"]]
     # Joint pairs against the one-crossing floor, the force loops in plants,
-    # make_result per scenario, growth, memory per build and per run of one build.
-    assert len(names) == len(JOINT_PAIRS) + len(TASK_SCENARIOS) + 2 * len(FORCE_SCENARIOS) + 3
+    # make_result per scenario, the redundant controller's cost, growth, memory per
+    # build and per run of one build.
+    assert len(names) == len(JOINT_PAIRS) + len(TASK_SCENARIOS) + 2 * len(FORCE_SCENARIOS) + 4
     for target in document["targets"]:
         assert isinstance(target["passed"], bool)
         assert ("[PASS] " + target["name"]) in stdout or ("[FAIL] " + target["name"]) in stdout
