@@ -38,8 +38,8 @@ from drake_control import (
     TaskSpace,
     make_controller_model,
 )
-from drake_control.gains import joint_gains, unit_gains
-from drake_control.robot_setups import ROBOT_SETUPS, joint_waypoint_trajectory
+from drake_control.controllers.gains import joint_gains, unit_gains
+from drake_control.robots.setups import ROBOT_SETUPS, joint_waypoint_trajectory
 
 # --------------------------------------------------------------------------
 # Section: joint-space pairs

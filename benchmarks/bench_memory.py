@@ -33,7 +33,7 @@ from drake_control import (
     load_scenario,
     simulate,
 )
-from drake_control.controller_base import weak_callback
+from drake_control._systems import weak_callback
 
 # --------------------------------------------------------------------------
 # Section: memory over repeated builds

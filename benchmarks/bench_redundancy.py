@@ -21,8 +21,8 @@ from bench_scenarios import _controller_inputs, bench_scenario
 from harness import Settings, us_per_eval
 
 from drake_control import build_scenario, load_scenario
-from drake_control.damped import damped_solve
-from drake_control.robot_file import RobotOptions
+from drake_control.kinematics.damped import damped_solve
+from drake_control.robots.robot_file import RobotOptions
 
 NULL_SPACE_COST_LIMIT = 1.20
 """Largest cost per evaluation of the controller on the 7-joint arm over the

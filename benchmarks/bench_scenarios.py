@@ -28,9 +28,9 @@ from drake_control import (
     build_scenario,
     load_scenario,
 )
-from drake_control.ground_truth import wall_weld
-from drake_control.models import sensor_joint
-from drake_control.weld_reaction import WeldReaction
+from drake_control.robots.models import sensor_joint
+from drake_control.sensors.ground_truth import wall_weld
+from drake_control.sensors.weld_reaction import WeldReaction
 
 # --------------------------------------------------------------------------
 # Sections: task-space and force scenarios

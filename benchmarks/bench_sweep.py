@@ -8,7 +8,7 @@ import time
 from harness import Settings, median
 
 from drake_control import load_scenario
-from drake_control.sweep import POINTS_PER_WORKER, Vary, design, run_point, sweep
+from drake_control.analysis.sweep import POINTS_PER_WORKER, Vary, design, run_point, sweep
 
 SWEEP_WORKERS = 2
 SWEEP_THROUGHPUT_LIMIT = 1.7

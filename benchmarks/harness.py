@@ -40,10 +40,10 @@ from drake_control import (
     build_scenario,
     simulate,
 )
-from drake_control import simulation as simulation_module
-from drake_control.config import SCENARIOS
-from drake_control.config import SECTIONS as CLI_SECTIONS
-from drake_control.scenario import plant_config
+from drake_control.scenarios import simulation as simulation_module
+from drake_control.scenarios.builder import plant_config
+from drake_control.scenarios.config import SCENARIOS
+from drake_control.scenarios.config import SECTIONS as CLI_SECTIONS
 
 ROBOT = "arm6"
 TIME_STEP = 1e-3
@@ -144,7 +144,7 @@ def add_scene(
     plant, _ = AddMultibodyPlant(plant_config(time_step), builder)
     instance = add_robot(plant, robot, flange=flange, options=options)
     if payload_mass:
-        from drake_control.models import add_payload
+        from drake_control.robots.models import add_payload
 
         add_payload(plant, instance, payload_mass)
     add_wall(plant, wall if wall is not None else WallConfig())

@@ -11,8 +11,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from arms import ARMS  # noqa: E402
 
 from drake_control import load_scenario, scenario_names, simulate  # noqa: E402
-from drake_control.config import SCENARIOS  # noqa: E402
 from drake_control.errors import InputError, SimulationDiverged  # noqa: E402
+from drake_control.scenarios.config import SCENARIOS  # noqa: E402
 
 SHORT = {
     "joint-pd": "7.2",

@@ -8,7 +8,7 @@
 * ``force_stability.png``: force-direct at 25 N with the old and the default
   admittance (`drake_control.plotting.plot_force_ripple`).
 * ``sweep_force_map.png``: the force stability map, a sweep of force
-  reference x wall modulus on Dask (`drake_control.sweep`).
+  reference x wall modulus on Dask (`drake_control.analysis.sweep`).
 
 Usage (from the repository root; Chromium: ``apt-get install chromium``)::
 
@@ -25,9 +25,9 @@ import tempfile
 from pathlib import Path
 
 from drake_control import build_scenario, load_scenario, simulate
-from drake_control.config import SECTIONS
-from drake_control.playback import CAMERA, CHROMIUM_FLAGS
-from drake_control.plotting import plot_comparison, plot_force_ripple
+from drake_control.reports.playback import CAMERA, CHROMIUM_FLAGS
+from drake_control.reports.plotting import plot_comparison, plot_force_ripple
+from drake_control.scenarios.config import SECTIONS
 
 DOCS = Path(__file__).resolve().parent
 
@@ -119,8 +119,8 @@ def force_stability(out: Path = DOCS / "force_stability.png"):
 def sweep_force_map(out: Path = DOCS / "sweep_force_map.png"):
     """The force stability map: force-direct on arm6, force reference x wall
     modulus, 6 s runs, the contact-force ripple over the last 0.5 s."""
-    from drake_control.plotting import plot_sweep
-    from drake_control.sweep import parse_vary, sweep
+    from drake_control.analysis.sweep import parse_vary, sweep
+    from drake_control.reports.plotting import plot_sweep
 
     varies = [
         parse_vary("force_reference=2,10,25,50"),

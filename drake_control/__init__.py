@@ -5,30 +5,22 @@ Joint space (7.1), task space (7.2) and contact-force control (7.3), each law a
 wire them to a discrete MultibodyPlant whose arm touches a compliant wall.
 """
 
-from drake_control.config import (
-    SCENARIOS,
-    ScenarioConfig,
-    load_scenario,
-    load_scenario_file,
-    scenario_names,
-)
-from drake_control.errors import InputError, SimulationDiverged
-from drake_control.force_control import ForceAdmittance, ParallelComposition
-from drake_control.gains import joint_gains, task_gains, task_inertia, unit_gains
-from drake_control.joint_control import (
+from drake_control.controllers.force import ForceAdmittance, ParallelComposition
+from drake_control.controllers.gains import joint_gains, task_gains, task_inertia, unit_gains
+from drake_control.controllers.joint import (
     JointInverseDynamicsController,
     JointPdController,
     JointPdGravityController,
 )
-from drake_control.kinematics import AXES, AngleSingularityError, TaskSpace
-from drake_control.models import (
-    ROBOTS,
-    WallConfig,
-    add_robot,
-    add_wall,
-    make_controller_model,
+from drake_control.controllers.task import (
+    InverseJacobianController,
+    TaskInverseDynamicsController,
+    TaskPdGravityController,
+    TransposedJacobianController,
 )
-from drake_control.references import (
+from drake_control.errors import InputError, SimulationDiverged
+from drake_control.kinematics.task_space import AXES, AngleSingularityError, TaskSpace
+from drake_control.references.trajectories import (
     Circle,
     Hold,
     PointToPoint,
@@ -37,17 +29,25 @@ from drake_control.references import (
     TaskTrajectorySource,
     joint_trajectory,
 )
-from drake_control.results import Result
-from drake_control.robot_file import RobotOptions
-from drake_control.scenario import Scenario, build_scenario
-from drake_control.simulation import simulate
-from drake_control.task_control import (
-    InverseJacobianController,
-    TaskInverseDynamicsController,
-    TaskPdGravityController,
-    TransposedJacobianController,
+from drake_control.robots.models import (
+    ROBOTS,
+    WallConfig,
+    add_robot,
+    add_wall,
+    make_controller_model,
 )
-from drake_control.wrist_sensor import WristForceSensor
+from drake_control.robots.robot_file import RobotOptions
+from drake_control.scenarios.builder import Scenario, build_scenario
+from drake_control.scenarios.config import (
+    SCENARIOS,
+    ScenarioConfig,
+    load_scenario,
+    load_scenario_file,
+    scenario_names,
+)
+from drake_control.scenarios.results import Result
+from drake_control.scenarios.simulation import simulate
+from drake_control.sensors.wrist import WristForceSensor
 
 __all__ = [
     "AXES",

@@ -7,7 +7,7 @@ import importlib.metadata
 from pathlib import Path
 
 from drake_control import load_scenario, simulate
-from drake_control.robot_file import RobotOptions
+from drake_control.robots.robot_file import RobotOptions
 
 ROBOTS = Path(
     importlib.metadata.distribution("example-robot-data").locate_file(
@@ -55,45 +55,98 @@ _UR = "ur_description/urdf/"
 ARMS = {
     arm.path: arm
     for arm in [
-        *(Arm(f"{_UR}{name}.urdf", "tool0") for name in (
-            "ur3_robot", "ur3_joint_limited_robot", "ur3_gripper", "ur5_robot",
-            "ur5_joint_limited_robot", "ur5_gripper", "ur10_robot", "ur10_joint_limited_robot",
-        )),  # fmt: skip
+        *(
+            Arm(f"{_UR}{name}.urdf", "tool0")
+            for name in (
+                "ur3_robot",
+                "ur3_joint_limited_robot",
+                "ur3_gripper",
+                "ur5_robot",
+                "ur5_joint_limited_robot",
+                "ur5_gripper",
+                "ur10_robot",
+                "ur10_joint_limited_robot",
+            )
+        ),  # fmt: skip
         Arm("panda_description/urdf/panda.urdf", "panda_link8", FINGERS),
         Arm("panda_description/urdf/panda_collision.urdf", "panda_link8", FINGERS),
         Arm("xarm_description/urdf/xarm7.urdf", "link_eef"),
         Arm("z1_description/urdf/z1.urdf", "link06", {"jointGripper": 0.0}),
         Arm("kinova_description/robots/kinova.urdf", "j2s6s200_end_effector"),
-        Arm("so_arm_description/urdf/so100.urdf", "gripper", {"gripper": 0.0}, ("x", "y", "z", "theta", "psi")),
-        Arm("so_arm_description/urdf/so101.urdf", "gripper_link", {"gripper": 0.0}, ("x", "y", "z", "theta", "psi")),
-        Arm("talos_data/robots/talos_left_arm.urdf", "arm_left_7_link", {"gripper_left_joint": 0.0}),
-        Arm("finger_edu_description/robots/finger_edu.urdf", "finger_tip_link", axes=("x", "y", "z")),
+        Arm(
+            "so_arm_description/urdf/so100.urdf",
+            "gripper",
+            {"gripper": 0.0},
+            ("x", "y", "z", "theta", "psi"),
+        ),
+        Arm(
+            "so_arm_description/urdf/so101.urdf",
+            "gripper_link",
+            {"gripper": 0.0},
+            ("x", "y", "z", "theta", "psi"),
+        ),
+        Arm(
+            "talos_data/robots/talos_left_arm.urdf", "arm_left_7_link", {"gripper_left_joint": 0.0}
+        ),
+        Arm(
+            "finger_edu_description/robots/finger_edu.urdf", "finger_tip_link", axes=("x", "y", "z")
+        ),
     ]
 }
 """Every fixed-base serial arm of example-robot-data, by its path there."""
 
 NOT_ARMS = {
     "ur_description/urdf/ur3.urdf": "no robot: the file is an empty <robot> (a xacro leftover)",
-    "double_pendulum_description/urdf/double_pendulum.urdf": "a double pendulum (2 joints), a swing-up benchmark",
-    "double_pendulum_description/urdf/double_pendulum_continuous.urdf": "a double pendulum (2 joints)",
-    "double_pendulum_description/urdf/double_pendulum_simple.urdf": "a double pendulum (2 joints)",
+    **{
+        f"double_pendulum_description/urdf/{name}.urdf": "a double pendulum (2 joints), a "
+        "swing-up benchmark whose tip stays behind its pivot"
+        for name in ("double_pendulum", "double_pendulum_continuous", "double_pendulum_simple")
+    },
     "asr_twodof_description/urdf/TwoDofs.urdf": "a two-link planar benchmark (2 joints)",
     "allegro_hand_description": "a hand: four fingers on one palm, not one chain",
     "baxter_description": "two arms and a head on one torso, not one chain",
-    **{folder: "a legged, flying or mobile robot (a floating base, several chains)" for folder in (
-        "a1_description", "alex_description", "alexander_description", "anymal_b_simple_description",
-        "anymal_c_simple_description", "b1_description", "bolt_description", "borinot_description",
-        "cassie_description", "centauro_description", "g1_description", "go1_description",
-        "go2_description", "hector_description", "hextilt_description", "human_description",
-        "hyq_description", "icub_description", "iris_description", "laikago_description",
-        "pr2_description", "quadruped_description", "romeo_description",
-        "simple_humanoid_description", "solo_description", "tiago_description",
-        "tiago_pro_description",
-    )},  # fmt: skip
-    **{f"talos_data/robots/{name}.urdf": "the Talos humanoid (its left arm alone is an arm)" for name in (
-        "talos_full_v2", "talos_full_v2_box", "talos_reduced", "talos_reduced_box",
-        "talos_reduced_corrected",
-    )},  # fmt: skip
+    **{
+        folder: "a legged, flying or mobile robot (a floating base, several chains)"
+        for folder in (
+            "a1_description",
+            "alex_description",
+            "alexander_description",
+            "anymal_b_simple_description",
+            "anymal_c_simple_description",
+            "b1_description",
+            "bolt_description",
+            "borinot_description",
+            "cassie_description",
+            "centauro_description",
+            "g1_description",
+            "go1_description",
+            "go2_description",
+            "hector_description",
+            "hextilt_description",
+            "human_description",
+            "hyq_description",
+            "icub_description",
+            "iris_description",
+            "laikago_description",
+            "pr2_description",
+            "quadruped_description",
+            "romeo_description",
+            "simple_humanoid_description",
+            "solo_description",
+            "tiago_description",
+            "tiago_pro_description",
+        )
+    },  # fmt: skip
+    **{
+        f"talos_data/robots/{name}.urdf": "the Talos humanoid (its left arm alone is an arm)"
+        for name in (
+            "talos_full_v2",
+            "talos_full_v2_box",
+            "talos_reduced",
+            "talos_reduced_box",
+            "talos_reduced_corrected",
+        )
+    },  # fmt: skip
 }
 """The other descriptions of example-robot-data (by path, or by folder), and why
 they are not arms the scenarios take."""
@@ -102,5 +155,7 @@ they are not arms the scenarios take."""
 def descriptions() -> list[str]:
     """Every URDF and SDF file of example-robot-data, by its path there."""
     return sorted(
-        str(path.relative_to(ROBOTS)) for suffix in ("urdf", "sdf") for path in ROBOTS.rglob(f"*.{suffix}")
+        str(path.relative_to(ROBOTS))
+        for suffix in ("urdf", "sdf")
+        for path in ROBOTS.rglob(f"*.{suffix}")
     )

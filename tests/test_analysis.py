@@ -1,7 +1,7 @@
 """The closed loop linearized: its eigenvalues against the chapter and against simulation.
 
 The step map's Jacobian comes from central differences advanced by the
-Simulator (drake_control.analysis); these tests check it three ways: against
+Simulator (drake_control.analysis.linearize); these tests check it three ways: against
 the chapter's error dynamics in free space (7.19, 7.40), against what the
 simulation does with a small perturbation, and on a loop that chatters.
 """
@@ -11,14 +11,14 @@ import pytest
 from pydrake.systems.analysis import InitializeParams, Simulator
 
 from drake_control import WallConfig, build_scenario, load_scenario, simulate
-from drake_control.analysis import (
+from drake_control.analysis.linearize import (
     _NumericState,
     format_report,
     linearize,
     operating_point,
 )
-from drake_control.predictions import _elastic_normal_force
-from drake_control.results import CHATTER_TOLERANCE
+from drake_control.analysis.predictions import _elastic_normal_force
+from drake_control.scenarios.results import CHATTER_TOLERANCE
 
 OLD_DEFAULT = dict(admittance_mass=2.0, admittance_damping=300.0)
 """The force loop's admittance before the stability work: B_c = 2 kg, F_c = 300 N s/m."""

@@ -13,8 +13,8 @@ from arms import ARMS, NOT_ARMS, descriptions
 
 from drake_control import WallConfig, build_scenario, load_scenario, scenario_names, simulate
 from drake_control.errors import InputError
-from drake_control.models import make_controller_model
-from drake_control.robot_file import RobotOptions
+from drake_control.robots.models import make_controller_model
+from drake_control.robots.robot_file import RobotOptions
 
 
 def test_every_description_of_example_robot_data_is_an_arm_or_says_why_not():

@@ -1,6 +1,6 @@
 """The MeshCat playback page of `drake-control run --html` in a real browser.
 
-The page is written by the CLI (`drake_control.cli.main`); headless Debian
+The page is written by the CLI (`drake_control.cli.commands`); headless Debian
 Chromium renders it with WebGL through SwiftShader (DESIGN.md section 8).
 
 Chromium is driven over ``--remote-debugging-pipe`` (the DevTools protocol on
@@ -37,7 +37,7 @@ import pytest
 
 from drake_control import make_controller_model
 from drake_control.cli import main
-from drake_control.playback import CHROMIUM_FLAGS as HEADLESS_FLAGS
+from drake_control.reports.playback import CHROMIUM_FLAGS as HEADLESS_FLAGS
 
 ROBOT = "arm6"
 DURATION = 0.5

@@ -14,7 +14,7 @@ from drake_control import (
     scenario_names,
     simulate,
 )
-from drake_control.config import SCENARIOS
+from drake_control.scenarios.config import SCENARIOS
 
 CASES = [(name, robot) for name in scenario_names() for robot in ROBOTS]
 
@@ -159,7 +159,7 @@ def test_a_plain_simulator_of_the_diagram_is_the_scenario(name):
 
 @pytest.mark.parametrize("name", scenario_names())
 def test_every_metric_is_documented(name):
-    from drake_control.results import METRICS
+    from drake_control.scenarios.results import METRICS
 
     result = simulate(load_scenario(name, robot="planar2", duration=0.1))
     assert set(result.metrics) <= set(METRICS), set(result.metrics) - set(METRICS)

@@ -14,11 +14,11 @@ import pytest
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_control import description_prepass
-from drake_control.description_prepass import prepare_description
 from drake_control.errors import InputError
-from drake_control.models import add_robot, make_controller_model
-from drake_control.robot_file import RobotOptions
+from drake_control.robots import description_prepass
+from drake_control.robots.description_prepass import prepare_description
+from drake_control.robots.models import add_robot, make_controller_model
+from drake_control.robots.robot_file import RobotOptions
 
 ROBOTS = Path(
     importlib.metadata.distribution("example-robot-data").locate_file(

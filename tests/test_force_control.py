@@ -19,7 +19,7 @@ from drake_control import (
     load_scenario,
     simulate,
 )
-from drake_control.results import CHATTER_TOLERANCE
+from drake_control.scenarios.results import CHATTER_TOLERANCE
 
 STEADY = 0.5  # [s] averaging window at the end of a run
 
@@ -327,7 +327,7 @@ def test_the_logged_contact_force_is_that_of_the_contact_results(robot, controll
     from pydrake.systems.analysis import Simulator
 
     from drake_control import build_scenario
-    from drake_control.ground_truth import ContactForceMonitor
+    from drake_control.sensors.ground_truth import ContactForceMonitor
 
     scenario = build_scenario(load_scenario(controller, robot=robot, duration=2.5))
     monitor = ContactForceMonitor(scenario.plant)
@@ -354,9 +354,9 @@ def test_the_sensor_and_the_ground_truth_share_one_reaction_read(robot):
     from pydrake.systems.analysis import Simulator
 
     from drake_control import build_scenario
-    from drake_control.ground_truth import wall_weld
-    from drake_control.models import sensor_joint
-    from drake_control.weld_reaction import WeldReaction
+    from drake_control.robots.models import sensor_joint
+    from drake_control.sensors.ground_truth import wall_weld
+    from drake_control.sensors.weld_reaction import WeldReaction
 
     scenario = build_scenario(load_scenario("force-parallel", robot=robot, duration=1.0))
     diagram, plant = scenario.diagram, scenario.plant

@@ -14,8 +14,8 @@ The working range is 2-50 N on walls of 0.1x-30x the nominal modulus, except
 import pytest
 
 from drake_control import WallConfig, load_scenario, simulate
-from drake_control.config import control_period
-from drake_control.results import CHATTER_TOLERANCE, alternation
+from drake_control.scenarios.config import control_period
+from drake_control.scenarios.results import CHATTER_TOLERANCE, alternation
 
 E0 = WallConfig().hydroelastic_modulus
 DURATION = 6.0

@@ -16,8 +16,8 @@ from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
 
 from drake_control import AXES, AngleSingularityError, TaskSpace, make_controller_model
-from drake_control.damped import damped_inverse, damped_solve
-from drake_control.kinematics import (
+from drake_control.kinematics.damped import damped_inverse, damped_solve
+from drake_control.kinematics.task_space import (
     angle_rate_matrix,
     angles_from_rotation,
     rotation_from_angles,

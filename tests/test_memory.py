@@ -12,7 +12,7 @@ from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 
 from drake_control import WallConfig, add_robot, add_wall, build_scenario, load_scenario, simulate
-from drake_control.ground_truth import ContactForceMonitor
+from drake_control.sensors.ground_truth import ContactForceMonitor
 
 
 def _plain_output(context, output):

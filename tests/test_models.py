@@ -1,4 +1,4 @@
-"""Tests of drake_control.models: every shipped model parses and simulates, the
+"""Tests of drake_control.robots.models: every shipped model parses and simulates, the
 robots carry the contract frames, joints and contact geometry, the wall sits
 where WallConfig says, and a built wheel ships the models."""
 
@@ -25,7 +25,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_control import ROBOTS, WallConfig, add_robot, add_wall, make_controller_model
-from drake_control.models import make_parser, models_dir
+from drake_control.robots.models import make_parser, models_dir
 
 REPO = Path(__file__).resolve().parents[1]
 MODELS = REPO / "models"
@@ -448,7 +448,7 @@ def test_wheel_ships_the_models_and_loads_them(tmp_path):
         """
         import sys
         from pathlib import Path
-        import drake_control, drake_control.models as m
+        import drake_control, drake_control.robots.models as m
         site = Path(sys.argv[1]).resolve()
         assert Path(drake_control.__file__).resolve().is_relative_to(site), drake_control.__file__
         d = m.models_dir().resolve()

@@ -1,4 +1,4 @@
-"""Figures of a Result (drake_control.plotting) and the CLI's output files.
+"""Figures of a Result (drake_control.reports.plotting) and the CLI's output files.
 
 Short runs: joint-pd and force-parallel on planar2, a task law on arm6.
 """
@@ -16,12 +16,12 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-import drake_control.scenario
+import drake_control.scenarios.builder
 from drake_control import load_scenario, simulate
 from drake_control.cli import main
-from drake_control.config import SECTIONS
-from drake_control.export import csv_columns
-from drake_control.plotting import plot_comparison, plot_result
+from drake_control.reports.export import csv_columns
+from drake_control.reports.plotting import plot_comparison, plot_result
+from drake_control.scenarios.config import SECTIONS
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

@@ -26,8 +26,8 @@ def test_every_config_key_and_metric_is_explained():
     import dataclasses
 
     from drake_control import ScenarioConfig, WallConfig
-    from drake_control.results import METRICS
-    from drake_control.robot_file import RobotOptions
+    from drake_control.robots.robot_file import RobotOptions
+    from drake_control.scenarios.results import METRICS
 
     for field in dataclasses.fields(ScenarioConfig):
         if field.name != "wall":

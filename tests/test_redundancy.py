@@ -14,12 +14,12 @@ from drake_control import (
     build_scenario,
     load_scenario,
 )
-from drake_control.analysis import linearize
-from drake_control.config import PostureConfig
+from drake_control.analysis.linearize import linearize
+from drake_control.controllers.null_space import null_space_projector
 from drake_control.errors import InputError
-from drake_control.null_space import null_space_projector
-from drake_control.results import CHATTER_TOLERANCE
-from drake_control.robot_file import RobotOptions
+from drake_control.robots.robot_file import RobotOptions
+from drake_control.scenarios.config import PostureConfig
+from drake_control.scenarios.results import CHATTER_TOLERANCE
 
 
 @pytest.fixture(scope="module")

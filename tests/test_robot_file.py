@@ -14,10 +14,10 @@ from conftest import critically_damped
 
 from drake_control import build_scenario, load_scenario, load_scenario_file, simulate
 from drake_control.errors import InputError
-from drake_control.models import make_controller_model
-from drake_control.results import CHATTER_TOLERANCE, alternation
-from drake_control.robot_file import RobotOptions
-from drake_control.robot_setups import HOME_GAP
+from drake_control.robots.models import make_controller_model
+from drake_control.robots.robot_file import RobotOptions
+from drake_control.robots.setups import HOME_GAP
+from drake_control.scenarios.results import CHATTER_TOLERANCE, alternation
 
 ROBOTS = Path(
     importlib.metadata.distribution("example-robot-data").locate_file(

@@ -25,7 +25,7 @@ from drake_control import (
     simulate,
 )
 from drake_control.cli import main
-from drake_control.robot_setups import ROBOT_SETUPS
+from drake_control.robots.setups import ROBOT_SETUPS
 
 JOINT_LAWS = ("joint-pd", "joint-pd-gravity", "joint-inverse-dynamics")
 

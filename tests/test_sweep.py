@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from drake_control import InputError, load_scenario, simulate
+from drake_control.analysis.sweep import Vary, design, parse_vary, sweep
 from drake_control.cli import main
-from drake_control.sweep import Vary, design, parse_vary, sweep
 
 TIMING = {"wall_time_s", "real_time_factor", "point_wall_time_s"}
 """Row entries that measure the machine, not the run."""
@@ -119,7 +119,7 @@ def test_worker_restarts_lose_no_finished_point(monkeypatch):
     16 short points on 2 workers). A restart drops the results the worker
     still holds; the sweep collects them first, so every point runs to the
     end exactly once (before, 16 points took 38 runs)."""
-    import drake_control.sweep as sweep_module
+    import drake_control.analysis.sweep as sweep_module
 
     monkeypatch.setattr(sweep_module, "POINTS_PER_WORKER", 3)
     clients, runs = [], {}
@@ -155,7 +155,7 @@ def _rows(keys):
 
 
 def test_sweep_plots_show_the_metric_and_mark_failed_points(tmp_path):
-    from drake_control.plotting import plot_sweep
+    from drake_control.reports.plotting import plot_sweep
 
     figure = plot_sweep(_rows(["a", "b"]), ["a", "b"], tmp_path / "map.png", metric="m")
     (axes, _) = figure.axes  # the heatmap and its colour bar

@@ -17,8 +17,8 @@ from drake_control import (
     load_scenario,
     simulate,
 )
-from drake_control.references import TaskTrajectorySource, task_reference_source
-from drake_control.robot_setups import ROBOT_SETUPS
+from drake_control.references.trajectories import TaskTrajectorySource, task_reference_source
+from drake_control.robots.setups import ROBOT_SETUPS
 
 
 def _task(robot):
@@ -252,7 +252,7 @@ def test_task_paths_play_in_cpp_as_their_exact_definition(shape):
     (holds, point-to-point) as themselves, the circle as quintic pieces that
     match it at their ends; either way the source outputs x_r, x'_r, x''_r
     of the path's own definition (TaskPath.evaluate), ends held outside it."""
-    from drake_control.references import Circle, Hold, PointToPoint, Sequence
+    from drake_control.references.trajectories import Circle, Hold, PointToPoint, Sequence
 
     home, end = np.array([0.5, 0.4, 0.1]), np.array([0.6, 0.2, -0.3])
     if shape == "line":
@@ -273,7 +273,7 @@ def test_a_task_law_pressing_the_wall_reports_its_contact_force():
     """Pure position control aimed into the wall (reference "position"): its
     metrics carry the contact force, and its plot has a contact panel."""
     from drake_control import WallConfig
-    from drake_control.plotting import plot_result
+    from drake_control.reports.plotting import plot_result
 
     result = simulate(
         load_scenario(

@@ -1,10 +1,10 @@
-"""The per-step float arithmetic of `drake_control.vector3` equals numpy's, to round-off."""
+"""The per-step float arithmetic of `drake_control.kinematics.vector3` equals numpy's."""
 
 import numpy as np
 import pytest
 from pydrake.math import RollPitchYaw, RotationMatrix
 
-from drake_control import vector3
+from drake_control.kinematics import vector3
 
 RNG = np.random.default_rng(7)
 CASES = [

@@ -1,0 +1,424 @@
+"""The closed loop of a scenario, linearized around an operating point.
+
+A scenario's diagram is a discrete system: every state (the plant's [q; v],
+the wrist sensor's held reading, the admittance, a sample-and-hold) advances
+once per control period. `linearize` takes the state the simulation reaches
+at a time T and computes the Jacobian A of the one-period step map
+z(T + P) = Phi(z(T)) over the full numeric state z, by central differences,
+each column advanced by the Simulator itself. ``Linearize`` does not apply
+directly: the laws are Python systems without AutoDiff.
+
+The eigenvalues of A tell the loop's fate near T: the spectral radius (the
+largest |z|) below 1 means the perturbations decay, at or above 1 they
+grow; a real eigenvalue near -1 is period-2 chatter (an oscillation at the
+Nyquist frequency 1 / (2 P)). Beside them stand the chapter's predictions:
+inverse dynamics makes every axis follow e'' + Kd e' + Kp e = 0
+(7.19, 7.40), sampled as z = exp(s P); the admittance (7.48) has the pole
+-F_c / B_c, and pressed on a wall of stiffness k_e, B_c s^2 + F_c s + k_e.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.systems.analysis import InitializeParams, Simulator
+from pydrake.systems.framework import Context, Diagram
+
+from drake_control.analysis.predictions import Prediction, contact_stiffness, predictions
+from drake_control.errors import InputError
+from drake_control.scenarios.builder import Scenario, build_scenario
+from drake_control.scenarios.config import ScenarioConfig, control_period
+
+EPSILON = 1e-5
+"""Relative perturbation of each state for the central differences: large
+enough that SAP's convergence tolerance does not show in the differences (at
+1e-7 it does, in contact), small enough for the linear regime (1e-6 and 1e-5
+agree to 1e-5 in contact)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Mode:
+    """One eigenvalue of the step map and what it means."""
+
+    eigenvalue: complex
+    magnitude: float
+    frequency_hz: float
+    """Oscillation frequency of the equivalent continuous mode [Hz] (the
+    Nyquist frequency for a negative real eigenvalue)."""
+    damping_ratio: float
+    """-Re(s) / |s| of s = log(z) / P; negative for a growing mode."""
+    states: tuple[str, ...]
+    """The states that dominate the eigenvector, largest first."""
+    null_space: bool = False
+    """Whether it is a self-motion of a redundant arm: the joints carry it,
+    and their motion lies in the null space of the task Jacobian J."""
+
+
+@dataclasses.dataclass
+class Linearization:
+    """The step map's Jacobian at one operating point and its eigenvalues."""
+
+    time: float
+    """The operating point: the state the simulation reaches at this time [s]."""
+    period: float
+    """The step map's period P [s]: the control period."""
+    A: np.ndarray
+    state_names: list[str]
+    eigenvalues: np.ndarray
+    eigenvectors: np.ndarray
+    predictions: list[Prediction]
+    participation: np.ndarray
+    """|v_i w_i| of each state i in each mode (right and left eigenvectors): a
+    mode's share in each state, whatever the states' units."""
+    contact_stiffness: float | None = None
+    """k_e, the contact's elastic stiffness along the wall's normal [N/m]."""
+    held_states: list[str] = dataclasses.field(default_factory=list)
+    """States the step map holds constant (left out of the eigenvalues)."""
+    chatter_amplitude: np.ndarray | None = None
+    """Where the simulation at `time` alternates every period (a period-2
+    orbit), half the difference of its two states; the linearization is
+    then made at the orbit's centre, the loop's (unstable) fixed point."""
+    null_space: np.ndarray | None = None
+    """Per eigenvalue, whether its mode is a self-motion (`Mode.null_space`);
+    None where the arm is not redundant."""
+
+    @property
+    def spectral_radius(self) -> float:
+        return float(np.max(np.abs(self.eigenvalues)))
+
+    def modes(self, count: int | None = None, states_per_mode: int = 2) -> list[Mode]:
+        """Returns the modes, largest |z| first (one per conjugate pair)."""
+        order = np.argsort(-np.abs(self.eigenvalues), kind="stable")
+        modes = []
+        for i in order:
+            z = self.eigenvalues[i]
+            if z.imag < -1e-12:
+                continue  # its conjugate stands for the pair
+            dominant = np.argsort(-self.participation[:, i], kind="stable")[:states_per_mode]
+            frequency, damping = continuous_mode(z, self.period)
+            modes.append(
+                Mode(
+                    eigenvalue=complex(z),
+                    magnitude=float(abs(z)),
+                    frequency_hz=frequency,
+                    damping_ratio=damping,
+                    states=tuple(self.state_names[j] for j in dominant),
+                    null_space=bool(self.null_space is not None and self.null_space[i]),
+                )
+            )
+        return modes if count is None else modes[:count]
+
+    def nearest(self, z: complex) -> complex:
+        """Returns the computed eigenvalue nearest to `z`."""
+        return complex(self.eigenvalues[np.argmin(np.abs(self.eigenvalues - z))])
+
+
+def continuous_mode(z: complex, period: float) -> tuple[float, float]:
+    """Returns (frequency [Hz], damping ratio) of s = log(z) / P; z = 0 is
+    an infinitely fast decay (0 Hz, damping 1)."""
+    if z == 0:
+        return 0.0, 1.0
+    s = np.log(complex(z)) / period
+    frequency = abs(s.imag) / (2 * math.pi)
+    magnitude = abs(s)
+    return frequency, (-s.real / magnitude if magnitude > 0 else 1.0)
+
+
+class _NumericState:
+    """Reads and writes the full numeric state of a diagram's context, with names."""
+
+    def __init__(self, scenario: Scenario, context: Context):
+        diagram = scenario.diagram
+        self._groups = context.num_discrete_state_groups()
+        self._continuous = context.num_continuous_states()
+        if context.num_abstract_states() and not _only_loggers_are_abstract(scenario, context):
+            raise InputError(
+                "the closed loop has abstract state beyond the loggers' logs; it cannot "
+                "be linearized over numeric state alone"
+            )
+        discrete, continuous = [], []
+        for path, system in _leaf_systems(diagram):
+            sub = system.GetMyContextFromRoot(context)
+            if system is scenario.plant:
+                plant_names = scenario.plant.GetStateNames(add_model_instance_prefix=False)
+                discrete += [f"plant {name}" for name in plant_names]
+                continue
+            groups = sub.num_discrete_state_groups()
+            for g in range(groups):
+                label = path if groups == 1 else f"{path}[{g}]"
+                discrete += [f"{label}[{i}]" for i in range(sub.get_discrete_state(g).size())]
+            continuous += [f"{path} xc[{i}]" for i in range(sub.num_continuous_states())]
+        names = discrete + continuous
+        self.names = names
+        if len(names) != self.get(context).size:
+            raise AssertionError("state names do not match the state's size")
+
+    def get(self, context: Context) -> np.ndarray:
+        parts = [context.get_discrete_state(g).CopyToVector() for g in range(self._groups)]
+        if self._continuous:
+            parts.append(context.get_continuous_state_vector().CopyToVector())
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def set(self, context: Context, z: np.ndarray):
+        start = 0
+        for g in range(self._groups):
+            group = context.get_mutable_discrete_state(g)
+            group.SetFromVector(z[start : start + group.size()])
+            start += group.size()
+        if self._continuous:
+            context.SetContinuousState(z[start:])
+
+
+def _leaf_systems(diagram, prefix: str = ""):
+    """Yields (path, system) of every leaf system of `diagram`, depth first: the
+    order of a Diagram's state vectors."""
+    for system in diagram.GetSystems():
+        path = f"{prefix}{system.get_name()}"
+        if isinstance(system, Diagram):
+            yield from _leaf_systems(system, f"{path}/")
+        else:
+            yield path, system
+
+
+def _only_loggers_are_abstract(scenario: Scenario, context: Context) -> bool:
+    loggers = {id(logger) for logger in scenario.loggers.values()}
+    for system in scenario.diagram.GetSystems():
+        if system.GetMyContextFromRoot(context).num_abstract_states() and id(system) not in loggers:
+            return False
+    return True
+
+
+def operating_point(scenario: Scenario, at: float) -> Simulator:
+    """Returns a Simulator of `scenario` advanced from its start to time `at`."""
+    simulator = Simulator(scenario.diagram)
+    simulator.Initialize()
+    simulator.AdvanceTo(at)
+    return simulator
+
+
+def linearize(
+    config_or_scenario: ScenarioConfig | Scenario,
+    at: float | None = None,
+    *,
+    epsilon: float = EPSILON,
+) -> Linearization:
+    """Linearizes the closed loop of a scenario at the state it reaches at `at`.
+
+    Args:
+        config_or_scenario: a ScenarioConfig or a built Scenario.
+        at: the operating point [s] (default: the scenario's duration, a
+            settled time for the shipped scenarios), rounded to a whole
+            number of control periods.
+        epsilon: relative perturbation of each state (central differences).
+
+    Returns:
+        The Linearization: the one-period Jacobian, its eigenvalues and
+        modes, the chapter's predicted eigenvalues.
+    """
+    scenario = (
+        config_or_scenario
+        if isinstance(config_or_scenario, Scenario)
+        else build_scenario(config_or_scenario)
+    )
+    config = scenario.config
+    period = control_period(config)
+    at = config.duration if at is None else at
+    if not (math.isfinite(at) and at >= 0):
+        raise InputError(f"the operating time must be a time >= 0 s, got {at}")
+    at = round(at / period) * period
+
+    simulator = operating_point(scenario, at)
+    base = simulator.get_context().Clone()
+    for logger in scenario.loggers.values():
+        logger.FindMutableLog(base).Clear()
+    state = _NumericState(scenario, base)
+    context = simulator.get_mutable_context()
+    no_initialization = InitializeParams(suppress_initialization_events=True)
+
+    def step(z: np.ndarray) -> np.ndarray:
+        context.SetTimeStateAndParametersFrom(base)
+        state.set(context, z)
+        simulator.Initialize(no_initialization)
+        simulator.AdvanceTo(at + period)
+        return state.get(context)
+
+    def jacobian(z: np.ndarray) -> np.ndarray:
+        A = np.empty((z.size, z.size))
+        for i in range(z.size):
+            delta = epsilon * max(1.0, abs(z[i]))
+            plus, minus = z.copy(), z.copy()
+            plus[i] += delta
+            minus[i] -= delta
+            A[:, i] = (step(plus) - step(minus)) / (2 * delta)
+        return A
+
+    z = state.get(base)
+    A = jacobian(z)
+    orbit = _period_two_amplitude(z, step)
+    if orbit is not None:
+        z, A = _fixed_point(z, step(z), step, jacobian, A)
+    moving = _moving_states(A)
+    eigenvalues, vectors = np.linalg.eig(A[np.ix_(moving, moving)])
+    eigenvectors = np.zeros((z.size, eigenvalues.size), complex)
+    eigenvectors[moving] = vectors
+    participation = np.zeros(eigenvectors.shape)
+    participation[moving] = _participation(A[np.ix_(moving, moving)], eigenvalues, vectors)
+    state.set(base, z)
+    stiffness = contact_stiffness(scenario, base) if scenario.sensor is not None else None
+    null_space = _null_space_modes(scenario, state.names, z, eigenvectors, participation)
+    return Linearization(
+        time=at,
+        period=period,
+        A=A,
+        state_names=state.names,
+        eigenvalues=eigenvalues,
+        eigenvectors=eigenvectors,
+        participation=participation,
+        predictions=predictions(scenario, period, stiffness),
+        contact_stiffness=stiffness,
+        held_states=[state.names[i] for i in range(z.size) if i not in set(moving)],
+        chatter_amplitude=orbit,
+        null_space=null_space,
+    )
+
+
+NULL_SPACE_TOLERANCE = 0.05
+"""A mode is a self-motion where |J dq| <= this share of |J|_2 |dq| for its
+joint displacement dq (and likewise its joint velocity)."""
+
+
+def _null_space_modes(
+    scenario: Scenario, names: list[str], z: np.ndarray, vectors: np.ndarray, participation
+) -> np.ndarray | None:
+    """Per eigenvalue, whether the mode lives in the arm's joints (half its
+    participation or more) and moves them in the null space of the task
+    Jacobian at the operating point; None for an arm with n = m."""
+    task = scenario.task
+    n = task.model.num_positions()
+    if n <= task.num_axes:
+        return None
+    plant_rows = [i for i, name in enumerate(names) if name.startswith("plant ")]
+    q_rows, v_rows = plant_rows[:n], plant_rows[n : 2 * n]
+    J = task.pose_and_jacobian(z[q_rows])[1]
+    scale = np.linalg.norm(J, 2)
+    out = np.zeros(vectors.shape[1], bool)
+    for k in range(vectors.shape[1]):
+        if participation[plant_rows, k].sum() < 0.5:
+            continue
+        out[k] = all(
+            np.linalg.norm(J @ part) <= NULL_SPACE_TOLERANCE * scale * np.linalg.norm(part)
+            for part in (vectors[q_rows, k], vectors[v_rows, k])
+            if np.linalg.norm(part) > 0
+        )
+    return out
+
+
+def _period_two_amplitude(z0: np.ndarray, step) -> np.ndarray | None:
+    """Returns the half-difference of the two states of a period-2 orbit through
+    `z0`, or None if the state does not alternate (a state that returns after
+    two periods much closer than it moves in one)."""
+    z1 = step(z0)
+    z2 = step(z1)
+    moved = np.abs(z1 - z0)
+    if moved.max() < 1e-6 or np.abs(z2 - z0).max() > 0.1 * moved.max():
+        return None
+    return (z1 - z0) / 2
+
+
+def _fixed_point(z0, z1, step, jacobian, A, iterations: int = 4):
+    """Returns the fixed point z = step(z) at the centre of the period-2 orbit
+    through z0 and z1 (Newton's method from its midpoint, over the moving
+    states), and the Jacobian there. The one-period Jacobian at a point of
+    the orbit says nothing of the fixed point's stability; at the centre it
+    does."""
+    z = (z0 + z1) / 2
+    for _ in range(iterations):
+        A = jacobian(z)
+        moving = _moving_states(A)
+        residual = step(z) - z
+        M = A[np.ix_(moving, moving)] - np.eye(len(moving))
+        z[moving] -= np.linalg.lstsq(M, residual[moving], rcond=None)[0]
+    return z, jacobian(z)
+
+
+def _participation(A: np.ndarray, eigenvalues: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """Returns |v_i w_i| / |w . v| per state i and mode: the share of each mode in
+    each state, from its right (v) and left (w) eigenvectors, whatever the
+    states' units. Left eigenvectors come from A^T, paired by eigenvalue (a
+    delay line's defective eigenvalue 0 has no basis of right eigenvectors,
+    so inverting them would not do)."""
+    left_values, left = np.linalg.eig(A.T)
+    out = np.zeros(right.shape)
+    free = list(range(left_values.size))
+    for k, z in enumerate(eigenvalues):
+        j = free.pop(int(np.argmin(np.abs(left_values[free] - z))))
+        w, v = left[:, j], right[:, k]
+        scale = abs(w @ v)
+        out[:, k] = np.abs(w * v) / scale if scale > 1e-12 else np.abs(v) / np.abs(v).sum()
+    return out
+
+
+def _moving_states(A: np.ndarray, tolerance: float = 1e-9) -> list[int]:
+    """Returns the states that the step map moves: all but those it holds.
+
+    A held state keeps its value whatever the others do (its row of A is a
+    unit row, once the other held states are taken out): a tare, an axis
+    the admittance does not control. Each adds an eigenvalue of exactly 1
+    that says nothing of the loop; the loop's eigenvalues are those of A
+    over the moving states (A is block triangular in that split).
+    """
+    moving = list(range(A.shape[0]))
+    changed = True
+    while changed:
+        changed = False
+        for i in list(moving):
+            row = A[i, moving]
+            own = moving.index(i)
+            others = np.delete(row, own)
+            if abs(row[own] - 1.0) < tolerance and np.all(np.abs(others) < tolerance):
+                moving.remove(i)
+                changed = True
+    return moving
+
+
+def format_report(linearization: Linearization, modes: int = 8) -> str:
+    """Returns the analysis as text: the operating point, the spectral
+    radius, the dominant modes and the chapter's predictions beside the
+    nearest computed eigenvalues."""
+    lin = linearization
+    lines = [
+        f"operating point: t = {lin.time:.4g} s, step map period {1e3 * lin.period:g} ms, "
+        f"{lin.A.shape[0]} states ({len(lin.held_states)} held constant, left out)",
+        f"spectral radius: {lin.spectral_radius:.6f}",
+    ]
+    if lin.chatter_amplitude is not None:
+        worst = int(np.argmax(np.abs(lin.chatter_amplitude)))
+        lines.append(
+            f"the simulation alternates every period there ({lin.state_names[worst]} by "
+            f"+-{abs(lin.chatter_amplitude[worst]):.3g}): linearized at the orbit's centre"
+        )
+    if lin.contact_stiffness is not None:
+        lines.append(f"contact stiffness: {lin.contact_stiffness:.4g} N/m")
+    lines.append(f"dominant modes (of {len(lin.modes())}):")
+    lines.append("      |z|   eigenvalue               f [Hz]   damping  states")
+    for mode in lin.modes(modes):
+        z = mode.eigenvalue
+        kind = "null space (self-motion): " if mode.null_space else ""
+        lines.append(
+            f"  {mode.magnitude:8.6f}   {z.real:+.6f}{z.imag:+.6f}j   {mode.frequency_hz:7.2f}"
+            f"   {mode.damping_ratio:+7.3f}  {kind}{', '.join(mode.states)}"
+        )
+    if lin.null_space is not None:
+        count = len([mode for mode in lin.modes() if mode.null_space])
+        lines.append(f"null-space (self-motion) modes: {count} of {len(lin.modes())}")
+    if lin.predictions:
+        lines.append("the chapter's predictions (z = exp(s P)) and the nearest computed:")
+        for prediction in lin.predictions:
+            z, near = prediction.eigenvalue, lin.nearest(prediction.eigenvalue)
+            lines.append(
+                f"  {z.real:+.6f}{z.imag:+.6f}j  computed {near.real:+.6f}{near.imag:+.6f}j"
+                f"  ({prediction.source})"
+            )
+    return "\n".join(lines)

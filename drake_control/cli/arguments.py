@@ -1,0 +1,230 @@
+"""The ``drake-control`` command line's arguments: the parser, the checks of
+what it was given, and the ScenarioConfig they name.
+
+A bad argument is a `UsageError`: one line, exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+from drake_control.errors import InputError
+from drake_control.robots.models import ROBOTS, check_robot
+from drake_control.robots.robot_file import RobotOptions, robot_label
+from drake_control.scenarios.config import SECTIONS
+from drake_control.scenarios.results import METRICS
+
+
+class UsageError(InputError):
+    """A user error on the command line: printed as one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise UsageError(message)
+
+
+PLOT_FORMATS = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
+"""The file types --plot writes (by the file's suffix)."""
+
+
+def writable(path: str | None, what: str, suffixes: Sequence[str] = ()) -> Path | None:
+    """Returns `path` if a file can be written there (tried: opened for appending,
+    and removed again if it did not exist), else raises UsageError before any
+    simulation."""
+    if path is None:
+        return None
+    target = Path(path)
+    folder = target.parent if str(target.parent) else Path(".")
+    if suffixes and target.suffix.lower() not in suffixes:
+        raise UsageError(
+            f"{what} {path!r}: unknown file type {target.suffix or '(none)'!r}; "
+            f"valid: {', '.join(suffixes)}"
+        )
+    if target.is_dir():
+        raise UsageError(f"{what} {path!r} is a directory; give a file name")
+    if not folder.is_dir():
+        raise UsageError(f"{what} {path!r}: folder {str(folder)!r} does not exist")
+    existed = target.exists()
+    try:
+        with open(target, "a"):
+            pass
+    except OSError as error:
+        raise UsageError(f"{what} {path!r} cannot be written ({error.strerror})") from error
+    if not existed:
+        target.unlink()
+    return target
+
+
+def make_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="drake-control",
+        description="Robot control laws of the chapter 'Robot control' on a simulated arm.",
+    )
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    commands.add_parser("list", help="list the scenarios")
+
+    run = commands.add_parser(
+        "run",
+        help="simulate one scenario",
+        description="Simulates one scenario and prints its metrics.",
+        epilog="metrics printed:\n"
+        + "\n".join(f"  {name:<30} {text}" for name, text in METRICS.items())
+        + "\n\nWith MeshCat (the default) the run is recorded; on a terminal the command "
+        "then waits for Enter so the page stays served (without a terminal it exits).",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    run.add_argument(
+        "name", metavar="NAME", nargs="?", help="a scenario (see 'drake-control list')"
+    )
+    add_common(run)
+    run.add_argument("--no-meshcat", action="store_true", help="do not start MeshCat")
+    run.add_argument("--html", metavar="FILE", help="write a self-contained MeshCat playback page")
+    run.add_argument("--plot", metavar="FILE", help="write a PNG of the signals")
+    run.add_argument("--csv", metavar="FILE", help="write the signals as CSV (time first)")
+    run.add_argument("--realtime", action="store_true", help="run at wall-clock speed")
+    run.add_argument(
+        "--config",
+        metavar="YAML",
+        help="a ScenarioConfig YAML file (then NAME, optional, is not used)",
+    )
+
+    analyze = commands.add_parser(
+        "analyze", help="linearize a scenario's closed loop: eigenvalues, spectral radius"
+    )
+    analyze.add_argument(
+        "name", metavar="NAME", nargs="?", help="a scenario (see 'drake-control list')"
+    )
+    add_common(analyze)
+    analyze.add_argument(
+        "--at", metavar="T", type=float, help="operating point [s] (default: the duration)"
+    )
+    analyze.add_argument("--plot", metavar="FILE", help="write a PNG of the poles")
+    analyze.add_argument(
+        "--config", metavar="YAML", help="a ScenarioConfig YAML file, instead of NAME"
+    )
+
+    sweep = commands.add_parser("sweep", help="run a grid of parameter values on Dask")
+    sweep.add_argument(
+        "name", metavar="NAME", nargs="?", help="a scenario (see 'drake-control list')"
+    )
+    add_common(sweep)
+    sweep.add_argument(
+        "--vary",
+        metavar="KEY=V1,V2|KEY=LO:HI:N",
+        action="append",
+        required=True,
+        help="a ScenarioConfig field (wall.* for the wall's) and its values; repeat for a grid",
+    )
+    sweep.add_argument("--seeds", metavar="N", type=int, default=1, help="seeds per point")
+    sweep.add_argument("--workers", metavar="N", type=int, help="local workers (default: cores)")
+    sweep.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler")
+    sweep.add_argument("--csv", metavar="FILE", help="write one row per point")
+    sweep.add_argument("--plot", metavar="FILE", help="write a PNG (heatmap or lines)")
+    sweep.add_argument("--metric", metavar="NAME", help="the metric to plot")
+    sweep.add_argument(
+        "--config", metavar="YAML", help="a ScenarioConfig YAML file, instead of NAME"
+    )
+
+    compare = commands.add_parser("compare", help="run the laws of one section side by side")
+    compare.add_argument("section", metavar="SECTION", help=f"one of: {', '.join(SECTIONS)}")
+    add_common(compare)
+    compare.add_argument("--plot", metavar="FILE", help="write a PNG comparing the laws")
+    return parser
+
+
+def add_common(parser):
+    parser.add_argument(
+        "--robot", metavar="R", help=f"one of: {', '.join(ROBOTS)}, or a .urdf or .sdf file"
+    )
+    parser.add_argument(
+        "--flange", metavar="FRAME", help="the robot file's frame that carries sensor and tool"
+    )
+    parser.add_argument(
+        "--lock",
+        metavar="JOINT=VALUE",
+        action="append",
+        default=[],
+        help="weld a joint of the robot file at a position [rad or m] (fingers); repeatable",
+    )
+    parser.add_argument(
+        "--package",
+        metavar="NAME=FOLDER",
+        action="append",
+        default=[],
+        help="the folder of the robot file's package://NAME URIs; repeatable",
+    )
+    parser.add_argument("--duration", metavar="S", type=float, help="simulated time [s]")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    parser.add_argument(
+        "--verbose",
+        action="store_true",
+        help="also list each warning of Drake's parser on the robot file (file:line)",
+    )
+
+
+def overrides(args, options: RobotOptions | None = None) -> dict:
+    """The fields that `args` sets; --lock and --package add to `options`."""
+    options = options or RobotOptions()
+    overrides = {}
+    if args.robot is not None:
+        overrides["robot"] = check_robot(args.robot)
+    if args.flange is not None:
+        overrides["flange"] = args.flange
+    if args.lock or args.package:
+        locked = {k: _number(f"--lock {k}", v) for k, v in _pairs("--lock", args.lock)}
+        packages = dict(_pairs("--package", args.package))
+        overrides["robot_options"] = dataclasses.replace(
+            options,
+            locked_joints={**options.locked_joints, **locked},
+            packages={**options.packages, **packages},
+        )
+    if args.duration is not None:
+        if not (math.isfinite(args.duration) and args.duration > 0):
+            raise UsageError(f"--duration must be a finite time > 0 s, got {args.duration}")
+        overrides["duration"] = args.duration
+    return overrides
+
+
+def title(config) -> str:
+    """ "LAW on ROBOT", as titles and headings name a run."""
+    return f"{config.controller} on {robot_label(config.robot)}"
+
+
+def _pairs(flag: str, values: list[str]) -> list[tuple[str, str]]:
+    pairs = []
+    for value in values:
+        key, equals, rest = value.partition("=")
+        if not key or not equals:
+            raise UsageError(f"{flag} takes NAME=VALUE, got {value!r}")
+        pairs.append((key, rest))
+    return pairs
+
+
+def _number(what: str, text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise UsageError(f"{what} must be a number, got {text!r}") from None
+
+
+def config_from(args):
+    """The ScenarioConfig that `args` names (NAME or --config), with the overrides."""
+    import drake_control as scenarios
+
+    if args.config:
+        config = scenarios.load_scenario_file(args.config)
+        config = dataclasses.replace(config, **overrides(args, config.robot_options))
+        from drake_control.scenarios.config import validate
+
+        return validate(config)
+    if not args.name:
+        raise UsageError(
+            f"give a scenario NAME (one of: {', '.join(scenarios.scenario_names())}) "
+            "or --config FILE"
+        )
+    return scenarios.load_scenario(args.name, **overrides(args))

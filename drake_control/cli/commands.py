@@ -1,0 +1,321 @@
+"""The ``drake-control`` command: list, run and compare the chapter's scenarios.
+
+Errors (a bad name, a bad value, an output that cannot be written) exit with
+status 2 and one line naming what was wrong and the valid choices.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import sys
+from collections.abc import Iterator, Sequence
+
+from drake_control.cli.arguments import (
+    PLOT_FORMATS,
+    UsageError,
+    config_from,
+    make_parser,
+    overrides,
+    title,
+    writable,
+)
+from drake_control.errors import InputError, SimulationDiverged
+from drake_control.robots.robot_file import robot_label
+from drake_control.scenarios.config import COMPARE_REFERENCES, SECTIONS
+from drake_control.scenarios.results import CHATTER_TOLERANCE, STEADY_WINDOW
+
+SECTION_TITLES = {
+    "joint": "7.1, joint space",
+    "task": "7.2, task space",
+    "force": "7.3, contact force",
+}
+"""The chapter's section of each `compare` section."""
+
+
+def _status_line(line: str, last: bool):
+    """Prints a progress line on stderr: redrawn in place on a terminal (with a
+    newline after the last one), one line each otherwise."""
+    if sys.stderr.isatty():
+        print(f"\r{line}", end="\n" if last else "", file=sys.stderr, flush=True)
+    else:
+        print(line, file=sys.stderr, flush=True)
+
+
+class _Progress:
+    """Prints simulated time and real-time factor on stderr."""
+
+    def __init__(self, label: str):
+        self.label = label
+
+    def __call__(self, t: float, duration: float, real_time_factor: float):
+        line = f"{self.label}: t = {t:5.2f} / {duration:.2f} s ({real_time_factor:.1f}x real time)"
+        _status_line(line, last=t >= duration - 1e-9)
+
+
+def _progress_for(config, quiet: bool, label: str):
+    return None if quiet or config.duration <= 2.0 else _Progress(label)
+
+
+def format_metrics(metrics: dict[str, float]) -> str:
+    """Returns the metrics as a two-column table."""
+    width = max(len(k) for k in metrics)
+    return "\n".join(f"{k:<{width}}  {v:12.6g}" for k, v in metrics.items())
+
+
+def _warn(metrics: dict[str, float]):
+    """Prints on stderr what the metrics say went wrong (nothing is hidden)."""
+    if metrics.get("saturation_fraction", 0.0) > 0.2:
+        print(
+            f"warning: the motors were at their effort limits "
+            f"{100 * metrics['saturation_fraction']:.0f}% of the time",
+            file=sys.stderr,
+        )
+    if metrics.get("unreachable_reference_samples", 0.0) > 0:
+        print(
+            f"warning: {metrics['unreachable_reference_samples']:.0f} reference poses have no "
+            f"inverse-kinematics solution (q_desired is NaN there)",
+            file=sys.stderr,
+        )
+    if metrics.get("actuation_chatter_Nm", 0.0) > CHATTER_TOLERANCE:
+        print(
+            f"warning: the actuation chatters: joint {metrics['chatter_joint'] + 1:.0f} "
+            f"alternates by +-{metrics['actuation_chatter_Nm']:.3g} N m, around "
+            f"{metrics['chatter_frequency_Hz']:.0f} Hz, over the last {STEADY_WINDOW:g} s "
+            f"(the loop is unstable or nearly so: 'drake-control analyze' shows its poles)",
+            file=sys.stderr,
+        )
+    if metrics.get("force_reached", 1.0) < 1.0:
+        print(
+            f"warning: the force reference of {metrics['force_reference_N']:g} N was not reached: "
+            f"steady contact force {metrics['steady_contact_force_N']:.3g} N "
+            f"(in contact {100 * metrics['contact_fraction']:.0f}% of the time)",
+            file=sys.stderr,
+        )
+
+
+def _sweep_progress(done: int, total: int, failed: int, seconds_left: float):
+    """Prints points done, failures and the time left on stderr."""
+    line = f"sweep: {done}/{total} points, {failed} failed, about {seconds_left:.0f} s left"
+    _status_line(line, last=done == total)
+
+
+def _sweep(args) -> int:
+    from drake_control.analysis import sweep as sweeps
+
+    csv, plot = writable(args.csv, "--csv"), writable(args.plot, "--plot", PLOT_FORMATS)
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    config = config_from(args)
+    varies = [sweeps.parse_vary(spec) for spec in args.vary]
+    points = sweeps.design(config, varies, args.seeds)  # refuses bad keys before any run
+    print(
+        f"sweep of {title(config)}: {len(points)} points",
+        flush=True,
+    )
+
+    def on_cluster(client):
+        print(f"Dask dashboard: {client.dashboard_link}", flush=True)
+
+    rows = sweeps.sweep(
+        config,
+        varies,
+        seeds=args.seeds,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        progress=None if args.quiet else _sweep_progress,
+        on_cluster=on_cluster,
+    )
+    keys = [v.key for v in varies] + (["seed"] if args.seeds > 1 else [])
+    failed = [row for row in rows if row["status"] != sweeps.STATUS_OK]
+    print(f"{len(rows) - len(failed)} points ok, {len(failed)} failed")
+    for row in failed:
+        print(f"  {', '.join(f'{k}={row[k]}' for k in keys)}: {row['status']}")
+    if csv is not None:
+        sweeps.write_csv(rows, keys, csv)
+        print(f"wrote {csv}")
+    if plot is not None:
+        from drake_control.reports.plotting import plot_sweep
+
+        plot_sweep(
+            rows,
+            keys[:2],
+            plot,
+            metric=args.metric,
+            title=title(config),
+        )
+        print(f"wrote {plot}")
+    return 0
+
+
+def _analyze(args) -> int:
+    from drake_control.analysis.linearize import format_report, linearize
+
+    plot = writable(args.plot, "--plot", PLOT_FORMATS)
+    config = config_from(args)
+    if args.at is not None and not (0 <= args.at <= config.duration):
+        raise UsageError(f"--at must be a time from 0 to the duration {config.duration:g} s")
+    linearization = linearize(config, at=args.at)
+    print(title(config))
+    print(format_report(linearization))
+    if plot is not None:
+        from drake_control.reports.plotting import plot_poles
+
+        plot_poles(linearization, plot, title=title(config))
+        print(f"wrote {plot}")
+    return 0
+
+
+def _run(args) -> int:
+    import drake_control as scenarios
+
+    html, plot, csv = (
+        writable(args.html, "--html"),
+        writable(args.plot, "--plot", PLOT_FORMATS),
+        writable(args.csv, "--csv"),
+    )
+    config = config_from(args)
+
+    meshcat = None
+    if not args.no_meshcat or html is not None:
+        from pydrake.geometry import Meshcat
+
+        logger = logging.getLogger("drake")  # pydrake's C++ log, to Python's logging
+        level = logger.level
+        logger.setLevel(logging.WARNING)  # not Drake's own "Meshcat listening..." line
+        try:
+            meshcat = Meshcat()
+        finally:
+            logger.setLevel(level)
+        if not args.no_meshcat:
+            print(f"MeshCat: {meshcat.web_url()}", flush=True)
+    scenario = scenarios.build_scenario(config, meshcat=meshcat)
+    if meshcat is not None:
+        meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=False)
+    result = scenarios.simulate(
+        scenario,
+        realtime=args.realtime,
+        progress=_progress_for(
+            config, args.quiet, f"{config.controller} ({robot_label(config.robot)})"
+        ),
+    )
+    if meshcat is not None:
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
+    print(f"{title(config)}, {config.duration:g} s")
+    print(format_metrics(result.metrics))
+    _warn(result.metrics)
+    if html is not None:
+        from drake_control.reports.playback import CAMERA
+
+        meshcat.SetCameraPose(*CAMERA)
+        html.write_text(meshcat.StaticHtml())
+        print(f"wrote {html}")
+    if csv is not None:
+        from drake_control.reports.export import metrics_path, write_csv, write_metrics_csv
+
+        write_csv(result, csv)
+        write_metrics_csv(result, metrics_path(csv))
+        print(f"wrote {csv} (signals) and {metrics_path(csv)} (metrics)")
+    if plot is not None:
+        from drake_control.reports.plotting import plot_result
+
+        plot_result(
+            result,
+            plot,
+            kind=scenarios.SCENARIOS[config.controller].family,
+            title=title(config),
+        )
+        print(f"wrote {plot}")
+    if meshcat is not None and not args.no_meshcat and sys.stdin.isatty():
+        input(f"The recording is published at {meshcat.web_url()}; press Enter to quit. ")
+    return 0
+
+
+def _compare(args) -> int:
+    import drake_control as scenarios
+    from drake_control.reports.export import comparison_table
+
+    if args.section not in SECTIONS:
+        raise UsageError(f"unknown section {args.section!r}; valid sections: {', '.join(SECTIONS)}")
+    plot = writable(args.plot, "--plot", PLOT_FORMATS)
+    results = {}
+    reference = COMPARE_REFERENCES[args.section]
+    common = overrides(args)
+    # The same reference and the same duration for every law of the section.
+    common.setdefault(
+        "duration", max(scenarios.load_scenario(n).duration for n in SECTIONS[args.section])
+    )
+    for name in SECTIONS[args.section]:
+        config = scenarios.load_scenario(name, reference=reference, **common)
+        results[name] = scenarios.simulate(config, progress=_progress_for(config, args.quiet, name))
+    first = next(iter(results.values()))
+    robot, duration = robot_label(common.get("robot", "arm6")), float(first.t[-1])
+    heading = (
+        f"Section {args.section} ({SECTION_TITLES[args.section]}) on {robot}, "
+        f"reference {reference!r}, {duration:g} s"
+    )
+    print(f"{heading}:")
+    print(comparison_table(results))
+    for result in results.values():
+        _warn(result.metrics)
+    if plot is not None:
+        from drake_control.reports.plotting import plot_comparison
+
+        plot_comparison(results, plot, title=heading)
+        print(f"wrote {plot}")
+    return 0
+
+
+@contextlib.contextmanager
+def _library_log(verbose: bool) -> Iterator[None]:
+    """Prints the library's log on stderr, one bare line each: its warnings
+    (e.g. the summary of Drake's warnings on a robot file), and with
+    `verbose` also its INFO lines (each of those warnings). Leaves the
+    logger as it was."""
+    logger = logging.getLogger("drake_control")
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(message)s"))
+    level, propagate = logger.level, logger.propagate
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO if verbose else logging.WARNING)
+    logger.propagate = False  # not again through a handler pydrake gives the root logger
+    try:
+        yield
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+        logger.propagate = propagate
+
+
+def _command(args) -> int:
+    if args.command == "list":
+        from drake_control.scenarios.config import SCENARIOS
+
+        for name, spec in SCENARIOS.items():
+            print(f"{name:<26} {spec.family:<6} eq. {spec.equation}")
+        return 0
+    if args.command == "run":
+        return _run(args)
+    if args.command == "analyze":
+        return _analyze(args)
+    if args.command == "sweep":
+        return _sweep(args)
+    return _compare(args)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``drake-control``; returns the exit status."""
+    try:
+        args = make_parser().parse_args(argv)
+        with _library_log(getattr(args, "verbose", False)):
+            return _command(args)
+    except InputError as error:
+        print(f"drake-control: error: {' '.join(str(error).split())}", file=sys.stderr)
+        return 2
+    except SimulationDiverged as error:
+        print(f"drake-control: simulation diverged: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("drake-control: interrupted", file=sys.stderr)
+        return 130
