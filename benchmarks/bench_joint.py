@@ -39,7 +39,8 @@ from drake_control import (
     make_controller_model,
 )
 from drake_control.controllers.gains import joint_gains, unit_gains
-from drake_control.robots.setups import ROBOT_SETUPS, joint_waypoint_trajectory
+from drake_control.robots.setups import ROBOT_SETUPS
+from drake_control.scenarios.motions import joint_waypoint_trajectory
 
 # --------------------------------------------------------------------------
 # Section: joint-space pairs

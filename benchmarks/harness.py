@@ -42,8 +42,8 @@ from drake_control import (
 )
 from drake_control.scenarios import simulation as simulation_module
 from drake_control.scenarios.builder import plant_config
-from drake_control.scenarios.config import SCENARIOS
-from drake_control.scenarios.config import SECTIONS as CLI_SECTIONS
+from drake_control.scenarios.registry import SCENARIOS
+from drake_control.scenarios.registry import SECTIONS as CLI_SECTIONS
 
 ROBOT = "arm6"
 TIME_STEP = 1e-3

@@ -27,7 +27,7 @@ from pathlib import Path
 from drake_control import build_scenario, load_scenario, simulate
 from drake_control.reports.playback import CAMERA, CHROMIUM_FLAGS
 from drake_control.reports.plotting import plot_comparison, plot_force_ripple
-from drake_control.scenarios.config import SECTIONS
+from drake_control.scenarios.registry import SECTIONS
 
 DOCS = Path(__file__).resolve().parent
 

@@ -29,20 +29,25 @@ from drake_control.references.trajectories import (
     TaskTrajectorySource,
     joint_trajectory,
 )
-from drake_control.robots.models import (
-    ROBOTS,
-    WallConfig,
-    add_robot,
-    add_wall,
-    make_controller_model,
-)
+from drake_control.robots.models import ROBOTS, add_robot, make_controller_model
 from drake_control.robots.robot_file import RobotOptions
+from drake_control.robots.wall import WallConfig, add_wall
 from drake_control.scenarios.builder import Scenario, build_scenario
 from drake_control.scenarios.config import (
-    SCENARIOS,
+    ForceConfig,
+    GainsConfig,
+    ModelConfig,
+    MotionConfig,
+    PostureConfig,
     ScenarioConfig,
+    SensorConfig,
+    SimulationConfig,
+)
+from drake_control.scenarios.registry import (
+    SCENARIOS,
     load_scenario,
     load_scenario_file,
+    resolve,
     scenario_names,
 )
 from drake_control.scenarios.results import Result
@@ -54,6 +59,13 @@ __all__ = [
     "ROBOTS",
     "SCENARIOS",
     "AngleSingularityError",
+    "ForceConfig",
+    "GainsConfig",
+    "ModelConfig",
+    "MotionConfig",
+    "PostureConfig",
+    "SensorConfig",
+    "SimulationConfig",
     "InputError",
     "Circle",
     "ForceAdmittance",
@@ -86,6 +98,7 @@ __all__ = [
     "load_scenario",
     "load_scenario_file",
     "make_controller_model",
+    "resolve",
     "scenario_names",
     "simulate",
     "task_gains",

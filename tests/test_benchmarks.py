@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from drake_control.scenarios.config import SECTIONS
+from drake_control.scenarios.registry import SECTIONS
 
 BENCHMARK = Path(__file__).resolve().parents[1] / "benchmarks" / "run.py"
 

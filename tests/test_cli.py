@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from drake_control import scenario_names
+from drake_control import SCENARIOS, scenario_names
 from drake_control.cli import main
 
 
@@ -18,10 +18,13 @@ def test_run_each_scenario_without_meshcat(name, capsys):
     assert "actuation_chatter_Nm" in out and "chatter_frequency_Hz" in out
 
 
-def test_list_names_every_scenario(capsys):
+def test_list_names_every_scenario_with_its_defaults(capsys):
     assert main(["list"]) == 0
-    out = capsys.readouterr().out
-    assert [line.split()[0] for line in out.splitlines()] == scenario_names()
+    header, *rows = capsys.readouterr().out.splitlines()
+    assert header.split()[:5] == ["scenario", "family", "equations", "duration", "references"]
+    assert [row.split()[0] for row in rows] == scenario_names()
+    for row, (name, spec) in zip(rows, SCENARIOS.items(), strict=True):
+        assert f"{spec.duration:g} s" in row and f"(default: {spec.reference})" in row, row
 
 
 @pytest.mark.parametrize(

@@ -14,7 +14,7 @@ from drake_control import (
     scenario_names,
     simulate,
 )
-from drake_control.scenarios.config import SCENARIOS
+from drake_control.scenarios.registry import SCENARIOS
 
 CASES = [(name, robot) for name in scenario_names() for robot in ROBOTS]
 
@@ -82,7 +82,8 @@ def _moving_run(name, robot, **kwargs):
         config = dataclasses.replace(config, wall=NEAR)
     else:
         n = controller_model(robot).num_positions()
-        config = dataclasses.replace(config, initial_offset=[START_OFFSET] * n)
+        motion = dataclasses.replace(config.motion, initial_offset=[START_OFFSET] * n)
+        config = dataclasses.replace(config, motion=motion)
     result = simulate(config, **kwargs)
     moved = np.abs(result.x - result.x[0]).max()
     assert moved > 1e-3, f"{name} on {robot} moved only {moved:.2e}"

@@ -21,7 +21,7 @@ from drake_control import load_scenario, simulate
 from drake_control.cli import main
 from drake_control.reports.export import csv_columns
 from drake_control.reports.plotting import plot_comparison, plot_result
-from drake_control.scenarios.config import SECTIONS
+from drake_control.scenarios.registry import SECTIONS
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

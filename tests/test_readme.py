@@ -23,19 +23,15 @@ def test_ci_runs_the_readme_test_command():
 
 
 def test_every_config_key_and_metric_is_explained():
-    import dataclasses
-
-    from drake_control import ScenarioConfig, WallConfig
-    from drake_control.robots.robot_file import RobotOptions
+    from drake_control import ScenarioConfig
+    from drake_control.scenarios.keys import ALIASES, _walk
     from drake_control.scenarios.results import METRICS
 
-    for field in dataclasses.fields(ScenarioConfig):
-        if field.name != "wall":
-            assert f"| `{field.name}` |" in README, field.name
-    for field in dataclasses.fields(WallConfig):
-        assert f"| `wall.{field.name}` |" in README, field.name
-    for field in dataclasses.fields(RobotOptions):
-        assert f"| `robot_options.{field.name}` |" in README, field.name
+    for key, _ in _walk(ScenarioConfig):
+        if not key.startswith(("simulation.plant.", "simulation.simulator.")):
+            assert f"| `{key}` |" in README, key
+    for old, (new, _) in ALIASES.items():
+        assert f"| `{old}` | `{new}` |" in README, old
     for name in METRICS:
         assert f"| `{name}` |" in README, name
 

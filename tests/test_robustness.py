@@ -280,8 +280,9 @@ def test_yaml_file_round_trip(tmp_path):
         (dict(payload_mass=-1.0), "payload_mass must be >= 0"),
         (dict(force_reference=float("nan")), "force_reference must be finite"),
         (dict(wall=WallConfig(hydroelastic_modulus=1e6, friction=0.3)), None),
-        (dict(model_mass_scale=0.0), "model_mass_scale must be > 0"),
-        (dict(colour="red"), "unknown ScenarioConfig field"),
+        (dict(model_mass_scale=0.0), "model.mass_scale must be > 0"),
+        (dict(colour="red"), "unknown key 'colour'"),
+        (dict(forse_reference=5.0), "did you mean force_reference"),
         (dict(kp=[1.0, 2.0]), "kp must be a scalar or 6 numbers"),
     ],
 )

@@ -16,7 +16,8 @@ TIMING = {"wall_time_s", "real_time_factor", "point_wall_time_s"}
 
 
 def test_vary_specs_give_lists_and_ranges():
-    assert parse_vary("force_reference=5,10") == Vary("force_reference", ("5", "10"))
+    assert parse_vary("force_reference=5,10") == Vary("force_reference", (5, 10))
+    assert parse_vary("kp=[100,50],[200,100]").values == ([100, 50], [200, 100]), "YAML lists"
     assert parse_vary("wall.offset=-0.01:0.02:4").values == pytest.approx((-0.01, 0.0, 0.01, 0.02))
     with pytest.raises(InputError, match="KEY=V1,V2"):
         parse_vary("force_reference")
@@ -34,28 +35,33 @@ def test_a_design_is_the_validated_product_of_the_values_times_the_seeds():
     }
     assert points[-1].config.wall.hydroelastic_modulus == 3e6 and points[-1].config.seed == 1
     assert points[0].config.wall.distance == base.wall.distance  # the rest untouched
+    assert points[0].config.duration is None, "the scenario's duration, as for a named one"
 
 
 @pytest.mark.parametrize(
     "spec, match",
     [
-        ("force_referense=5", "unknown sweep key 'force_referense'; valid keys: .*force_reference"),
-        ("wall.modulus=1e6", "unknown sweep key 'wall.modulus'"),
-        ("duration=-1", "sweep key 'duration'.*duration must be > 0"),
-        ("wall.hydroelastic_modulus=soft", "sweep key 'wall.hydroelastic_modulus': 'soft'"),
+        ("force_referense=5", "unknown key 'force_referense'; did you mean force_reference?"),
+        ("wall.modulus=1e6", "unknown key 'wall.modulus'; did you mean wall.hydroelastic_modulus"),
+        ("duration=-1", "--vary duration must be > 0"),
+        ("wall.hydroelastic_modulus=soft", "wall.hydroelastic_modulus must be a number, got 'soft'"),
+        ("kp=nan", "kp must be finite, got nan"),
+        ("kp=[100,abc]", "kp must be a number or a list of numbers"),
         ("robot=puma", "valid robots"),
+        ("reference=circle", "valid references: press, slide"),
     ],
 )
 def test_bad_keys_and_values_are_refused_naming_the_key(spec, match):
-    with pytest.raises(InputError, match=match):
+    with pytest.raises(InputError, match=match) as error:
         design(load_scenario("force-direct"), [parse_vary(spec)])
+    assert "\n" not in str(error.value)
 
 
 def test_the_cli_refuses_a_bad_key_at_once(capsys):
     start = time.perf_counter()
     assert main(["sweep", "force-direct", "--vary", "nope=1,2"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "unknown sweep key 'nope'" in err[0]
+    assert len(err) == 1 and "unknown key 'nope'" in err[0]
     assert time.perf_counter() - start < 5.0, "refused before any cluster starts"
 
 

@@ -8,9 +8,9 @@ each, as many workers as cores), started and closed by the call; with
 diverges or raises is a row with its status, not a crash; a worker that dies
 has its points rerun elsewhere (Dask's own bookkeeping). The sweep restarts
 a worker after `POINTS_PER_WORKER` points, which bounds its memory: pydrake
-1.51 never frees a built Python system (about 2.5 MB a build, DESIGN.md
-section 8). It first collects every point already finished, since a restart
-drops the results a worker holds and Dask would run those points again.
+1.51 never frees a built Python system (about 2.5 MB a build). It first
+collects every point already finished, since a restart drops the results a
+worker holds and Dask would run those points again.
 """
 
 from __future__ import annotations
@@ -24,8 +24,10 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from drake_control.errors import InputError, SimulationDiverged
-from drake_control.robots.models import WallConfig
-from drake_control.scenarios.config import ScenarioConfig, validate
+from drake_control.scenarios.config import ScenarioConfig
+from drake_control.scenarios.keys import canonical_key, parse_value, with_settings
+from drake_control.scenarios.registry import resolve
+from drake_control.scenarios.simulation import simulate
 
 POINTS_PER_WORKER = 40
 """Points a worker runs before the sweep restarts it (through its nanny): each
@@ -37,20 +39,22 @@ STATUS_OK = "ok"
 
 @dataclasses.dataclass(frozen=True)
 class Vary:
-    """One varied ScenarioConfig field (dotted for nested ones) and its values."""
+    """One varied ScenarioConfig key (dotted, as ``--set`` takes it) and its values."""
 
     key: str
     values: tuple
 
 
 def parse_vary(spec: str) -> Vary:
-    """Parses ``KEY=V1,V2,...`` or ``KEY=LO:HI:N`` (N values from LO to HI)."""
+    """Parses ``KEY=V1,V2,...`` (YAML values, as ``--set`` reads one:
+    ``kp=[100,50],[200,100]``) or ``KEY=LO:HI:N`` (N numbers from LO to HI)."""
     key, sep, text = spec.partition("=")
     key, text = key.strip(), text.strip()
     if not sep or not key or not text:
         raise InputError(f"--vary {spec!r}: write KEY=V1,V2,... or KEY=LO:HI:N")
+    canonical_key(key, "--vary ")
     parts = text.split(":")
-    if len(parts) == 3:
+    if len(parts) == 3 and "[" not in text:
         try:
             low, high, count = float(parts[0]), float(parts[1]), int(parts[2])
         except ValueError:
@@ -58,65 +62,18 @@ def parse_vary(spec: str) -> Vary:
         if count < 1:
             raise InputError(f"--vary {spec!r}: N must be >= 1")
         return Vary(key, tuple(float(v) for v in np.linspace(low, high, count)))
-    return Vary(key, tuple(v.strip() for v in text.split(",")))
-
-
-def _field(owner, name: str, key: str) -> dataclasses.Field:
-    fields = {f.name: f for f in dataclasses.fields(owner)}
-    if name not in fields:
-        raise InputError(
-            f"unknown sweep key {key!r}; valid keys: {', '.join(sorted(valid_keys()))}"
-        )
-    return fields[name]
-
-
-def valid_keys() -> list[str]:
-    """The keys a sweep can vary: every ScenarioConfig field, ``wall.*`` for the wall's."""
-    keys = [f.name for f in dataclasses.fields(ScenarioConfig) if f.name != "wall"]
-    return keys + [f"wall.{f.name}" for f in dataclasses.fields(WallConfig)]
-
-
-def _coerce(value, default, key: str):
-    """`value` (a string from the command line, or already typed) as the type of `default`."""
-    if not isinstance(value, str):
-        return value
-    text = value.strip()
-    try:
-        if isinstance(default, bool):
-            if text.lower() not in ("true", "false"):
-                raise ValueError(text)
-            return text.lower() == "true"
-        if isinstance(default, int) and not isinstance(default, bool):
-            return int(text)
-        if isinstance(default, float) or default is None:
-            return float(text)
-    except ValueError:
-        raise InputError(
-            f"sweep key {key!r}: {value!r} is not a {type(default).__name__}"
-        ) from None
-    return text
+    values = parse_value(f"[{text}]")
+    if not isinstance(values, list):
+        raise InputError(f"--vary {spec!r}: write KEY=V1,V2,... or KEY=LO:HI:N")
+    return Vary(key, tuple(values))
 
 
 def with_value(config: ScenarioConfig, key: str, value) -> ScenarioConfig:
-    """Returns `config` with field `key` (dotted for the wall's) set to `value`,
-    validated; InputError names the key."""
-    head, _, tail = key.partition(".")
-    if tail and head != "wall":
-        raise InputError(f"unknown sweep key {key!r}; valid keys: {', '.join(valid_keys())}")
-    if tail:
-        _field(WallConfig, tail, key)
-        wall_value = _coerce(value, getattr(config.wall, tail), key)
-        try:
-            wall = dataclasses.replace(config.wall, **{tail: wall_value})
-        except InputError as error:
-            raise InputError(f"sweep key {key!r}: {error}") from error
-        return validate(dataclasses.replace(config, wall=wall))
-    _field(ScenarioConfig, head, key)
-    updated = dataclasses.replace(config, **{head: _coerce(value, getattr(config, head), key)})
-    try:
-        return validate(updated)
-    except InputError as error:
-        raise InputError(f"sweep key {key!r}: {error}") from error
+    """Returns `config` with `key` (dotted, or a flat alias) set to `value` (a
+    YAML value, or text to read as one), checked: the parser of ``--set``."""
+    if isinstance(value, str):
+        value = parse_value(value)
+    return with_settings(config, {key: value}, origin="--vary ")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -129,28 +86,30 @@ class Point:
 
 def design(base: ScenarioConfig, varies: Sequence[Vary], seeds: int = 1) -> list[Point]:
     """The grid: the product of the varied values, each repeated over `seeds`
-    values of ``seed`` (0, 1, ...); every config validated before anything runs."""
+    values of ``seed`` (0, 1, ...); every config checked, and resolved against
+    its scenario, before anything runs."""
     if int(seeds) != seeds or seeds < 1:
         raise InputError(f"--seeds must be a whole number >= 1, got {seeds}")
-    keys = [v.key for v in varies]
+    keys = [canonical_key(v.key, "--vary ") for v in varies]
     if len(set(keys)) != len(keys):
-        raise InputError(f"a sweep key is varied twice: {keys}")
+        raise InputError(f"a sweep key is varied twice: {[v.key for v in varies]}")
     points = []
     for combination in itertools.product(*(v.values for v in varies)):
-        config = base
-        values = {}
-        for key, value in zip(keys, combination, strict=True):
-            config = with_value(config, key, value)
-            values[key] = _value_of(config, key)
+        config = with_settings(base, dict(zip(keys, combination, strict=True)), "--vary ")
+        resolve(config)  # the reference and the controller must fit
+        values = {v.key: value_at(config, key) for v, key in zip(varies, keys, strict=True)}
         for seed in range(int(seeds)):
             seeded = dataclasses.replace(config, seed=seed) if seeds > 1 else config
             points.append(Point({**values, **({"seed": seed} if seeds > 1 else {})}, seeded))
     return points
 
 
-def _value_of(config: ScenarioConfig, key: str):
-    head, _, tail = key.partition(".")
-    return getattr(config.wall, tail) if tail else getattr(config, head)
+def value_at(config: ScenarioConfig, key: str):
+    """The value of the dotted `key` of `config`."""
+    value = config
+    for name in key.split("."):
+        value = getattr(value, name)
+    return value
 
 
 def run_point(config: ScenarioConfig) -> dict:
@@ -158,7 +117,6 @@ def run_point(config: ScenarioConfig) -> dict:
 
     ``status`` is "ok", "diverged: <when and what>" or "error: <type>: <message>".
     """
-    from drake_control.scenarios.simulation import simulate
 
     start = time.perf_counter()
     try:

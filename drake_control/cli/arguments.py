@@ -7,15 +7,23 @@ A bad argument is a `UsageError`: one line, exit status 2.
 from __future__ import annotations
 
 import argparse
-import dataclasses
+import difflib
 import math
+import re
 from collections.abc import Sequence
 from pathlib import Path
 
 from drake_control.errors import InputError
-from drake_control.robots.models import ROBOTS, check_robot
-from drake_control.robots.robot_file import RobotOptions, robot_label
-from drake_control.scenarios.config import SECTIONS
+from drake_control.robots.models import ROBOTS
+from drake_control.robots.robot_file import robot_label
+from drake_control.scenarios.config import ScenarioConfig
+from drake_control.scenarios.keys import parse_assignment, parse_value, with_settings
+from drake_control.scenarios.registry import (
+    SECTIONS,
+    load_scenario_file,
+    resolve,
+    scenario_names,
+)
 from drake_control.scenarios.results import METRICS
 
 
@@ -24,8 +32,27 @@ class UsageError(InputError):
 
 
 class _Parser(argparse.ArgumentParser):
+    """Errors are one line; a misspelled option gets the closest valid one."""
+
     def error(self, message):
+        unknown = re.match(r"unrecognized arguments: (\S+)", message)
+        if unknown:
+            option = unknown.group(1).split("=")[0]
+            close = difflib.get_close_matches(option, _option_strings(self), n=1)
+            if close:
+                message += f"; did you mean {close[0]}?"
         raise UsageError(message)
+
+
+def _option_strings(parser: argparse.ArgumentParser) -> list[str]:
+    """Every option of `parser` and of its subcommands."""
+    options = []
+    for action in parser._actions:
+        options += action.option_strings
+        if isinstance(action, argparse._SubParsersAction):
+            for command in action.choices.values():
+                options += _option_strings(command)
+    return sorted(set(options))
 
 
 PLOT_FORMATS = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
@@ -159,6 +186,13 @@ def add_common(parser):
         help="the folder of the robot file's package://NAME URIs; repeatable",
     )
     parser.add_argument("--duration", metavar="S", type=float, help="simulated time [s]")
+    parser.add_argument(
+        "--set",
+        metavar="KEY=VALUE",
+        action="append",
+        default=[],
+        help="set a config key (dotted: wall.offset=0.02; YAML values: kp=[100,50]); repeatable",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     parser.add_argument(
         "--verbose",
@@ -167,27 +201,27 @@ def add_common(parser):
     )
 
 
-def overrides(args, options: RobotOptions | None = None) -> dict:
-    """The fields that `args` sets; --lock and --package add to `options`."""
-    options = options or RobotOptions()
-    overrides = {}
+def settings(args) -> dict[str, object]:
+    """What `args` sets, as dotted keys and YAML values (the parser of YAML
+    files and --vary): the shorthands --robot, --flange, --lock, --package
+    and --duration, then every --set KEY=VALUE."""
+    out: dict[str, object] = {}
     if args.robot is not None:
-        overrides["robot"] = check_robot(args.robot)
+        out["robot"] = args.robot
     if args.flange is not None:
-        overrides["flange"] = args.flange
-    if args.lock or args.package:
-        locked = {k: _number(f"--lock {k}", v) for k, v in _pairs("--lock", args.lock)}
-        packages = dict(_pairs("--package", args.package))
-        overrides["robot_options"] = dataclasses.replace(
-            options,
-            locked_joints={**options.locked_joints, **locked},
-            packages={**options.packages, **packages},
-        )
+        out["robot_options.flange"] = args.flange
+    for joint, value in _pairs("--lock", args.lock):
+        out[f"robot_options.locked_joints.{joint}"] = parse_value(value)
+    for name, folder in _pairs("--package", args.package):
+        out[f"robot_options.packages.{name}"] = folder
     if args.duration is not None:
         if not (math.isfinite(args.duration) and args.duration > 0):
             raise UsageError(f"--duration must be a finite time > 0 s, got {args.duration}")
-        overrides["duration"] = args.duration
-    return overrides
+        out["duration"] = args.duration
+    for text in args.set:
+        key, value = parse_assignment(text)
+        out[key] = value
+    return out
 
 
 def title(config) -> str:
@@ -205,26 +239,31 @@ def _pairs(flag: str, values: list[str]) -> list[tuple[str, str]]:
     return pairs
 
 
-def _number(what: str, text: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise UsageError(f"{what} must be a number, got {text!r}") from None
-
-
-def config_from(args):
-    """The ScenarioConfig that `args` names (NAME or --config), with the overrides."""
-    import drake_control as scenarios
-
-    if args.config:
-        config = scenarios.load_scenario_file(args.config)
-        config = dataclasses.replace(config, **overrides(args, config.robot_options))
-        from drake_control.scenarios.config import validate
-
-        return validate(config)
+def config_from(args) -> ScenarioConfig:
+    """The ScenarioConfig that `args` names (NAME, or --config FILE), with its
+    settings; checked, its scenario's defaults left to `resolve`."""
+    if getattr(args, "config", None):
+        return load_scenario_file(args.config, settings(args))
     if not args.name:
         raise UsageError(
-            f"give a scenario NAME (one of: {', '.join(scenarios.scenario_names())}) "
-            "or --config FILE"
+            f"give a scenario NAME (one of: {', '.join(scenario_names())}) or --config FILE"
         )
-    return scenarios.load_scenario(args.name, **overrides(args))
+    return config_from_settings(args.name, settings(args))
+
+
+def config_from_settings(name: str, given: dict[str, object]) -> ScenarioConfig:
+    """The config of scenario `name` with the settings `given` (dotted keys, YAML values)."""
+    if name not in scenario_names():
+        raise UsageError(
+            f"unknown scenario {name!r}; valid scenarios: {', '.join(scenario_names())}"
+        )
+    config = with_settings(ScenarioConfig(controller=name), given)
+    resolve(config)
+    return config
+
+
+def unknown_metric(name: str) -> str:
+    """The one line for an unknown --metric: the closest metric, and all."""
+    close = difflib.get_close_matches(name, list(METRICS), n=1)
+    hint = f"; did you mean {close[0]}?" if close else ""
+    return f"unknown --metric {name!r}{hint} (valid metrics: {', '.join(METRICS)})"

@@ -11,19 +11,36 @@ import logging
 import sys
 from collections.abc import Iterator, Sequence
 
+from pydrake.geometry import Meshcat
+
+from drake_control.analysis.linearize import format_report, linearize
+from drake_control.analysis.sweep import STATUS_OK, design, parse_vary, sweep
+from drake_control.analysis.sweep import write_csv as write_sweep_csv
 from drake_control.cli.arguments import (
     PLOT_FORMATS,
     UsageError,
     config_from,
+    config_from_settings,
     make_parser,
-    overrides,
+    settings,
     title,
+    unknown_metric,
     writable,
 )
 from drake_control.errors import InputError, SimulationDiverged
+from drake_control.reports.export import (
+    comparison_table,
+    metrics_path,
+    write_csv,
+    write_metrics_csv,
+)
+from drake_control.reports.playback import CAMERA
+from drake_control.reports.plotting import plot_comparison, plot_poles, plot_result, plot_sweep
 from drake_control.robots.robot_file import robot_label
-from drake_control.scenarios.config import COMPARE_REFERENCES, SECTIONS
-from drake_control.scenarios.results import CHATTER_TOLERANCE, STEADY_WINDOW
+from drake_control.scenarios.builder import build_scenario
+from drake_control.scenarios.registry import COMPARE_REFERENCES, SCENARIOS, SECTIONS, resolve
+from drake_control.scenarios.results import CHATTER_TOLERANCE, METRICS, STEADY_WINDOW
+from drake_control.scenarios.simulation import simulate
 
 SECTION_TITLES = {
     "joint": "7.1, joint space",
@@ -79,7 +96,7 @@ def _warn(metrics: dict[str, float]):
         )
     if metrics.get("actuation_chatter_Nm", 0.0) > CHATTER_TOLERANCE:
         print(
-            f"warning: the actuation chatters: joint {metrics['chatter_joint'] + 1:.0f} "
+            f"warning: the actuation chatters: joint {metrics['chatter_joint']:.0f} "
             f"alternates by +-{metrics['actuation_chatter_Nm']:.3g} N m, around "
             f"{metrics['chatter_frequency_Hz']:.0f} Hz, over the last {STEADY_WINDOW:g} s "
             f"(the loop is unstable or nearly so: 'drake-control analyze' shows its poles)",
@@ -101,14 +118,14 @@ def _sweep_progress(done: int, total: int, failed: int, seconds_left: float):
 
 
 def _sweep(args) -> int:
-    from drake_control.analysis import sweep as sweeps
-
     csv, plot = writable(args.csv, "--csv"), writable(args.plot, "--plot", PLOT_FORMATS)
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    if args.metric is not None and args.metric not in METRICS:
+        raise UsageError(unknown_metric(args.metric))
     config = config_from(args)
-    varies = [sweeps.parse_vary(spec) for spec in args.vary]
-    points = sweeps.design(config, varies, args.seeds)  # refuses bad keys before any run
+    varies = [parse_vary(spec) for spec in args.vary]
+    points = design(config, varies, args.seeds)  # refuses bad keys before any run
     print(
         f"sweep of {title(config)}: {len(points)} points",
         flush=True,
@@ -117,7 +134,7 @@ def _sweep(args) -> int:
     def on_cluster(client):
         print(f"Dask dashboard: {client.dashboard_link}", flush=True)
 
-    rows = sweeps.sweep(
+    rows = sweep(
         config,
         varies,
         seeds=args.seeds,
@@ -127,16 +144,14 @@ def _sweep(args) -> int:
         on_cluster=on_cluster,
     )
     keys = [v.key for v in varies] + (["seed"] if args.seeds > 1 else [])
-    failed = [row for row in rows if row["status"] != sweeps.STATUS_OK]
+    failed = [row for row in rows if row["status"] != STATUS_OK]
     print(f"{len(rows) - len(failed)} points ok, {len(failed)} failed")
     for row in failed:
         print(f"  {', '.join(f'{k}={row[k]}' for k in keys)}: {row['status']}")
     if csv is not None:
-        sweeps.write_csv(rows, keys, csv)
+        write_sweep_csv(rows, keys, csv)
         print(f"wrote {csv}")
     if plot is not None:
-        from drake_control.reports.plotting import plot_sweep
-
         plot_sweep(
             rows,
             keys[:2],
@@ -149,37 +164,29 @@ def _sweep(args) -> int:
 
 
 def _analyze(args) -> int:
-    from drake_control.analysis.linearize import format_report, linearize
-
     plot = writable(args.plot, "--plot", PLOT_FORMATS)
-    config = config_from(args)
+    config = resolve(config_from(args))
     if args.at is not None and not (0 <= args.at <= config.duration):
         raise UsageError(f"--at must be a time from 0 to the duration {config.duration:g} s")
     linearization = linearize(config, at=args.at)
     print(title(config))
     print(format_report(linearization))
     if plot is not None:
-        from drake_control.reports.plotting import plot_poles
-
         plot_poles(linearization, plot, title=title(config))
         print(f"wrote {plot}")
     return 0
 
 
 def _run(args) -> int:
-    import drake_control as scenarios
-
     html, plot, csv = (
         writable(args.html, "--html"),
         writable(args.plot, "--plot", PLOT_FORMATS),
         writable(args.csv, "--csv"),
     )
-    config = config_from(args)
+    config = resolve(config_from(args))
 
     meshcat = None
     if not args.no_meshcat or html is not None:
-        from pydrake.geometry import Meshcat
-
         logger = logging.getLogger("drake")  # pydrake's C++ log, to Python's logging
         level = logger.level
         logger.setLevel(logging.WARNING)  # not Drake's own "Meshcat listening..." line
@@ -189,10 +196,10 @@ def _run(args) -> int:
             logger.setLevel(level)
         if not args.no_meshcat:
             print(f"MeshCat: {meshcat.web_url()}", flush=True)
-    scenario = scenarios.build_scenario(config, meshcat=meshcat)
+    scenario = build_scenario(config, meshcat=meshcat)
     if meshcat is not None:
         meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=False)
-    result = scenarios.simulate(
+    result = simulate(
         scenario,
         realtime=args.realtime,
         progress=_progress_for(
@@ -206,24 +213,18 @@ def _run(args) -> int:
     print(format_metrics(result.metrics))
     _warn(result.metrics)
     if html is not None:
-        from drake_control.reports.playback import CAMERA
-
         meshcat.SetCameraPose(*CAMERA)
         html.write_text(meshcat.StaticHtml())
         print(f"wrote {html}")
     if csv is not None:
-        from drake_control.reports.export import metrics_path, write_csv, write_metrics_csv
-
         write_csv(result, csv)
         write_metrics_csv(result, metrics_path(csv))
         print(f"wrote {csv} (signals) and {metrics_path(csv)} (metrics)")
     if plot is not None:
-        from drake_control.reports.plotting import plot_result
-
         plot_result(
             result,
             plot,
-            kind=scenarios.SCENARIOS[config.controller].family,
+            kind=SCENARIOS[config.controller].family,
             title=title(config),
         )
         print(f"wrote {plot}")
@@ -233,24 +234,20 @@ def _run(args) -> int:
 
 
 def _compare(args) -> int:
-    import drake_control as scenarios
-    from drake_control.reports.export import comparison_table
-
     if args.section not in SECTIONS:
         raise UsageError(f"unknown section {args.section!r}; valid sections: {', '.join(SECTIONS)}")
     plot = writable(args.plot, "--plot", PLOT_FORMATS)
     results = {}
     reference = COMPARE_REFERENCES[args.section]
-    common = overrides(args)
+    given = settings(args)
     # The same reference and the same duration for every law of the section.
-    common.setdefault(
-        "duration", max(scenarios.load_scenario(n).duration for n in SECTIONS[args.section])
-    )
+    given.setdefault("duration", max(SCENARIOS[n].duration for n in SECTIONS[args.section]))
+    given["reference"] = reference
     for name in SECTIONS[args.section]:
-        config = scenarios.load_scenario(name, reference=reference, **common)
-        results[name] = scenarios.simulate(config, progress=_progress_for(config, args.quiet, name))
+        config = config_from_settings(name, given)
+        results[name] = simulate(config, progress=_progress_for(config, args.quiet, name))
     first = next(iter(results.values()))
-    robot, duration = robot_label(common.get("robot", "arm6")), float(first.t[-1])
+    robot, duration = robot_label(str(given.get("robot", "arm6"))), float(first.t[-1])
     heading = (
         f"Section {args.section} ({SECTION_TITLES[args.section]}) on {robot}, "
         f"reference {reference!r}, {duration:g} s"
@@ -260,8 +257,6 @@ def _compare(args) -> int:
     for result in results.values():
         _warn(result.metrics)
     if plot is not None:
-        from drake_control.reports.plotting import plot_comparison
-
         plot_comparison(results, plot, title=heading)
         print(f"wrote {plot}")
     return 0
@@ -290,10 +285,13 @@ def _library_log(verbose: bool) -> Iterator[None]:
 
 def _command(args) -> int:
     if args.command == "list":
-        from drake_control.scenarios.config import SCENARIOS
-
+        print(f"{'scenario':<26} {'family':<6} {'equations':<17} {'duration':>8}  references")
         for name, spec in SCENARIOS.items():
-            print(f"{name:<26} {spec.family:<6} eq. {spec.equation}")
+            references = ", ".join(spec.references)
+            print(
+                f"{name:<26} {spec.family:<6} {spec.equation:<17} {spec.duration:>6g} s  "
+                f"{references} (default: {spec.reference})"
+            )
         return 0
     if args.command == "run":
         return _run(args)

@@ -340,14 +340,14 @@ def plot_force_ripple(
         (line,) = whole.plot(r.t, r.force_contact[:, 0], label=name, lw=0.8)
         end = r.t >= r.t[-1] - zoom
         close.plot(r.t[end], r.force_contact[end, 0], ".-", color=line.get_color(), label=name)
-        joint = int(r.metrics.get("chatter_joint", 0))
+        joint = int(r.metrics.get("chatter_joint", 1)) - 1  # numbered from 1
         torque.plot(r.t[end], r.actuation[end, joint], ".-", color=line.get_color())
     _finish(whole, "force on wall, x [N]", "Contact force along the wall normal")
     _finish(
         close, "force on wall, x [N]", f"The last {1e3 * zoom:g} ms, every sample", legend=False
     )
     joints = ", ".join(
-        f"{name}: joint {int(r.metrics.get('chatter_joint', 0)) + 1}" for name, r in results.items()
+        f"{name}: joint {int(r.metrics.get('chatter_joint', 1))}" for name, r in results.items()
     )
     _finish(torque, "torque [N m]", f"The most chattering joint's torque ({joints})", legend=False)
     whole.set_xlabel("time t [s]")

@@ -6,8 +6,6 @@ The robots and the wall live in ``models/`` (a ROS package named
 built wheel alike.
 """
 
-import dataclasses
-import numbers
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -30,12 +28,10 @@ ROBOTS = ("arm6", "planar2")
 """The shipped robots' names; `add_robot` and `make_controller_model` also
 take the path of a URDF or SDF file (`drake_control.robots.robot_file`)."""
 
-DEFAULT_WALL_DISTANCE = 0.6
-"""[m] The wall's nominal face where `WallConfig.distance` is None."""
-
 TOOL_FRAME = TOOL_TIP
 SENSOR_JOINT = "ft_sensor"
-_DRAKE_NS = "http://drake.mit.edu"
+DRAKE_NAMESPACE = "http://drake.mit.edu"
+"""The namespace of Drake's SDF and URDF extensions."""
 
 
 def models_dir() -> Path:
@@ -78,13 +74,13 @@ def _edited_sdf(model: str, mass_scale: float, tip_resolution_hint: float | None
     `mass_scale` and, if given, the tool tip's hydroelastic resolution hint."""
     if mass_scale == 1.0 and tip_resolution_hint is None:
         return (models_dir() / f"{model}.sdf").read_text()
-    ET.register_namespace("drake", _DRAKE_NS)
+    ET.register_namespace("drake", DRAKE_NAMESPACE)
     tree = ET.parse(models_dir() / f"{model}.sdf")
     for inertial in tree.iter("inertial"):
         for element in [inertial.find("mass"), *inertial.find("inertia")]:
             element.text = repr(float(element.text) * mass_scale)
     if tip_resolution_hint is not None:
-        for hint in tree.iter(f"{{{_DRAKE_NS}}}mesh_resolution_hint"):
+        for hint in tree.iter(f"{{{DRAKE_NAMESPACE}}}mesh_resolution_hint"):
             hint.text = repr(tip_resolution_hint)
     return ET.tostring(tree.getroot(), encoding="unicode")
 
@@ -112,8 +108,8 @@ def add_robot(
             mesh; None keeps the model's 0.02 m (the contact force of the
             force scenarios is within 0.1 % of that at 0.005 m, see
             tests/test_force_control.py).
-        flange, options: the flange frame and the `RobotOptions` of a robot
-            from a file.
+        flange, options: the flange frame (default: `options.flange`) and the
+            `RobotOptions` of a robot from a file.
 
     Returns:
         The model instance, named after the robot.
@@ -131,9 +127,10 @@ def add_robot(
     if is_robot_file(robot):
         tool = _edited_sdf("tool", mass_scale, tip_resolution_hint)
         options = options or RobotOptions()
+        flange = flange or options.flange
         return add_robot_file(plant, robot, flange, options, tool, SENSOR_JOINT, X_WB, mass_scale)
     # Parsed from its text: Drake 1.51 parses an SDF file ~25x slower than the
-    # same text (about 95 ms against 4 ms for arm6, DESIGN.md section 8).
+    # same text (about 95 ms against 4 ms for arm6).
     sdf = _edited_sdf(robot, mass_scale, tip_resolution_hint)
     (instance,) = make_parser(plant).AddModelsFromString(sdf, "sdf")
     plant.WeldFrames(
@@ -208,89 +205,3 @@ def make_controller_model(
     add_payload(model, instance, payload_mass)
     model.Finalize()
     return model
-
-
-@dataclasses.dataclass
-class WallConfig:
-    """The wall in front of the robot: a compliant hydroelastic box.
-
-    Its contact face is the plane x = `distance` + `offset` in world with
-    inward normal +x. The controllers believe the face is at `distance`;
-    `offset` is the error of that belief (true minus nominal) [m].
-    """
-
-    distance: float | None = None
-    """Nominal x of the contact face in world [m]; None: 0.6 m
-    (`DEFAULT_WALL_DISTANCE`), or for a robot from a file, placed from its
-    reach by the scenario builder (`drake_control.robots.setups`)."""
-
-    offset: float = 0.0
-    """True minus nominal position of the face [m], unknown to controllers."""
-
-    hydroelastic_modulus: float = 3.0e6
-    """Hydroelastic modulus of the wall [Pa] (a sponge ~1e5, glass ~1e8)."""
-
-    dissipation: float = 5.0
-    """Hunt-Crossley dissipation [s/m]."""
-
-    friction: float = 0.2
-    """Coulomb friction coefficient of the wall's surface (static = dynamic)."""
-
-    def __post_init__(self):
-        for name in ("distance", "offset", "hydroelastic_modulus", "dissipation", "friction"):
-            value = getattr(self, name)
-            if name == "distance" and value is None:
-                continue
-            if isinstance(value, bool) or not isinstance(value, numbers.Real):
-                raise InputError(f"WallConfig.{name} must be a number, got {value!r}")
-            if not np.isfinite(value):
-                raise InputError(f"WallConfig.{name} must be finite, got {value}")
-        if self.hydroelastic_modulus <= 0:
-            raise InputError(
-                f"WallConfig.hydroelastic_modulus must be > 0 Pa, got {self.hydroelastic_modulus}"
-            )
-        for name in ("dissipation", "friction"):
-            if getattr(self, name) < 0:
-                raise InputError(f"WallConfig.{name} must be >= 0, got {getattr(self, name)}")
-
-    @property
-    def nominal_x(self) -> float:
-        """The x of the contact face the controllers believe in [m]: `distance`,
-        or DEFAULT_WALL_DISTANCE where it is None."""
-        return DEFAULT_WALL_DISTANCE if self.distance is None else self.distance
-
-    @property
-    def surface_x(self) -> float:
-        """True x of the contact face in world [m]."""
-        return self.nominal_x + self.offset
-
-
-def _wall_sdf(wall: WallConfig) -> str:
-    """Returns models/wall.sdf with its contact values replaced by `wall`'s."""
-    ET.register_namespace("drake", _DRAKE_NS)
-    tree = ET.parse(models_dir() / "wall.sdf")
-    values = {
-        "hydroelastic_modulus": wall.hydroelastic_modulus,
-        "hunt_crossley_dissipation": wall.dissipation,
-        "mu_dynamic": wall.friction,
-        "mu_static": wall.friction,
-    }
-    for tag, value in values.items():
-        for element in tree.iter(f"{{{_DRAKE_NS}}}{tag}"):
-            element.text = repr(float(value))
-    return ET.tostring(tree.getroot(), encoding="unicode")
-
-
-def add_wall(plant: MultibodyPlant, wall: WallConfig) -> ModelInstanceIndex:
-    """Adds the wall of `wall` to `plant`, welded so its face is at x = distance + offset.
-
-    Returns:
-        The model instance, named "wall".
-    """
-    (instance,) = make_parser(plant).AddModelsFromString(_wall_sdf(wall), "sdf")
-    plant.WeldFrames(
-        plant.world_frame(),
-        plant.GetFrameByName("wall", instance),
-        RigidTransform([wall.surface_x, 0.0, 0.0]),
-    )
-    return instance

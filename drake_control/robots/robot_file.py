@@ -55,6 +55,10 @@ def robot_label(robot: str) -> str:
 class RobotOptions:
     """What a robot from a file needs beyond the file (all optional)."""
 
+    flange: str = ""
+    """The frame where the wrist sensor and the tool are welded (its flange);
+    unused for the shipped robots."""
+
     packages: dict[str, str] = dataclasses.field(default_factory=dict)
     """Folders of the ``package://NAME`` URIs that are not found from the
     file's own folder upward."""

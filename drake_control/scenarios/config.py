@@ -1,119 +1,104 @@
-"""What defines a run: `ScenarioConfig`, the one registry of scenarios, the loaders.
+"""What defines a run: `ScenarioConfig`, nested in sections, data only.
 
-`SCENARIOS` names every shipped scenario with its family, equation, default
-reference and duration and the factory of its law (`drake_control.scenarios.laws`);
-the command line, the benchmark, the plots and the tests read it and nothing
-else. `load_scenario` and `load_scenario_file` give validated configs.
+The top level holds what every run has (the law, the robot, the reference,
+the times, the gains, the payload, the force); the sections hold the rest:
+`robot_options` (a robot from a file), `gains` (how default gains are
+derived), `posture` (a redundant arm's null space), `model` (the controller's
+model and its errors), `motion` (the reference motions), `force` (the force
+loop), `sensor` (the wrist sensor), `wall` and `simulation` (Drake's own
+`MultibodyPlantConfig` and `SimulatorConfig`). None is the one marker of
+"the default": the scenario's, from the registry (`drake_control.scenarios.registry`),
+or the derived value that the field's docstring names. `check` validates a
+config without changing it; the registry's `resolve` fills its defaults.
 """
 
+
+import copy
 import dataclasses
-from collections.abc import Callable
+import math
 
 import numpy as np
-import yaml
-from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
+from pydrake.multibody.plant import MultibodyPlantConfig
+from pydrake.systems.analysis import SimulatorConfig
 
 from drake_control.errors import InputError
-from drake_control.robots.models import WallConfig, check_robot
+from drake_control.robots.models import check_robot
 from drake_control.robots.robot_file import RobotOptions, is_robot_file
-from drake_control.scenarios import laws
+from drake_control.robots.wall import WallConfig
+
+
+@dataclasses.dataclass
+class GainsConfig:
+    """How the law's gains are derived where `kp` and `kd` are None."""
+
+    natural_frequency: float | None = None
+    """Closed-loop natural frequency [rad/s] of the derived gains; None: the scenario's."""
+
+    damping_ratio: float = 1.0
+    """Damping ratio of the derived gains."""
+
+    compensate_implicit_damping: bool | None = None
+    """Whether the inverse-dynamics laws (7.14, 7.40, the force laws) make up
+    for the discrete plant's implicit joint damping (it applies -D v at the
+    velocity that ends each step, which slows a light, strongly damped joint):
+    they add time_step D y to B^ y. None: where it slows some joint's response
+    by more than 1 % at the start pose (time_step D_i (B^-1)_ii > 0.01)."""
 
 
 @dataclasses.dataclass
 class PostureConfig:
     """The null-space posture of a redundant arm (n joints > m task axes).
 
-    Ours, beyond the chapter (`drake_control.controllers.null_space`): inverse dynamics
-    (7.40) and the force laws hold the self-motion with a posture torque in
-    the null space of the task; the inverse-Jacobian law (7.27) adds the
-    posture error projected into the null space of J, weighed by its own kp.
-    Unused where n = m.
+    Ours, beyond the chapter (`drake_control.controllers.null_space`): inverse
+    dynamics (7.40) and the force laws hold the self-motion with a posture
+    torque in the null space of the task; the inverse-Jacobian law (7.27) adds
+    the posture error projected into the null space of J, weighed by its own
+    kp. Unused where n = m.
     """
 
     target: list[float] = dataclasses.field(default_factory=list)
     """The posture q_0, one position per joint [rad or m]; empty: the home configuration."""
 
-    kp: list[float] | float | None = None
+    kp: list[float] | float | int | None = None
     """Posture gains K_p0 of 7.40 and the force laws [1/s^2] (scalar or one per
     joint); None: w0^2 with w0 half the law's natural frequency (a posture
     slower than the task)."""
 
-    kd: list[float] | float | None = None
+    kd: list[float] | float | int | None = None
     """Posture gains K_d0 [1/s]; None: 2 damping_ratio w0."""
 
 
 @dataclasses.dataclass
-class ScenarioConfig:
-    """Everything that defines a run; loadable from YAML (`yaml_load_typed`)."""
-
-    robot: str = "arm6"
-    """"arm6", "planar2", or the path of a URDF or SDF file (`robot_file`)."""
-
-    flange: str = ""
-    """The frame of a robot from a file where the wrist sensor and the tool
-    are welded (its flange); unused for the shipped robots."""
-
-    robot_options: RobotOptions = dataclasses.field(default_factory=RobotOptions)
-    """What a robot from a file needs beyond the file: package folders,
-    locked joints, effort limits, damping, home pose, task axes."""
-
-    controller: str = "joint-pd"
-    """The law, one of `scenario_names()`."""
-
-    reference: str = ""
-    """The reference motion: "" for the controller's default, or one of
-    "waypoints", "hold" (joint laws); "line" (there and back), "circle",
-    "point" (there, then rest), "hold", "position" (aim just inside the
-    nominal wall) (task laws); "press", "slide" (force laws)."""
-
-    duration: float = 4.0
-    """Simulated time [s]."""
-
-    time_step: float = 1e-3
-    """The plant's discrete time step [s]."""
-
-    control_period: float = 0.0
-    """Controller sampling period [s]; 0 means every plant step. Otherwise the
-    actuation is sampled and held (a digital controller with a DAC)."""
-
-    kp: list[float] | float | int | None = None
-    """Position gains (scalar or one per joint/axis); None: derived from
-    `natural_frequency` and the robot's inertia."""
-
-    kd: list[float] | float | int | None = None
-    """Velocity gains; None: derived from `natural_frequency`, `damping_ratio`."""
-
-    natural_frequency: float = 0.0
-    """Closed-loop natural frequency [rad/s] for the default gains; 0: the
-    controller's default."""
-
-    damping_ratio: float = 1.0
-    """Damping ratio for the default gains."""
-
-    wall: WallConfig = dataclasses.field(default_factory=WallConfig)
-
-    posture: PostureConfig = dataclasses.field(default_factory=PostureConfig)
-    """The null-space posture of a redundant arm (target, gains)."""
+class ModelConfig:
+    """The controller's own model of the robot (the chapter's hatted model) and its errors."""
 
     payload_mass: float = 0.0
-    """A payload [kg] that the simulated robot carries at tool_tip and that
-    the controller's model lacks."""
+    """A payload [kg] that the controller's model believes the robot carries at tool_tip."""
 
-    model_payload_mass: float = 0.0
-    """A payload [kg] that the controller's model believes the robot carries."""
-
-    model_mass_scale: float = 1.0
+    mass_scale: float = 1.0
     """Factor on every link's mass and inertia in the controller's model (1: exact)."""
 
-    tip_resolution_hint: float = 0.0
-    """Edge length [m] of the rigid tool tip's hydroelastic mesh; 0: the
-    model's own 0.02 m (resolution studies; finer is slower)."""
+
+@dataclasses.dataclass
+class MotionConfig:
+    """The reference motions, beyond the registry's choice of `reference`."""
 
     initial_offset: list[float] = dataclasses.field(default_factory=list)
-    """Joint offset [rad] added to the start configuration (n numbers or empty)."""
+    """Joint offset [rad or m] added to the start configuration (n numbers or empty)."""
 
-    force_reference: float = 10.0
-    """Commanded contact force [N] along the wall's inward normal (+x)."""
+    slide_speed: float | None = None
+    """Mean tangential speed [m/s] of force-parallel's pose trajectory (a
+    minimum-jerk profile from rest to rest, peak 1.875 times the mean); None:
+    0.05 m/s, scaled down with a small arm's reach."""
+
+    position_depth: float = 0.005
+    """How far inside the nominal face [m] the task reference "position" aims
+    (pure position control against the wall, for comparison with 7.51)."""
+
+
+@dataclasses.dataclass
+class ForceConfig:
+    """The force loop: the admittance (7.47-7.49) and its reference."""
 
     admittance_mass: float | None = None
     """Virtual mass B_c of the force axis [kg] (eq. 7.48); None: the arm's
@@ -129,281 +114,273 @@ class ScenarioConfig:
     """[m/s] In free space the admittance moves at f~ / F_c: the speed at
     which the tool approaches the wall when F_c is derived (None)."""
 
-    force_ramp_time: float = 0.3
+    ramp_time: float = 0.3
     """[s] The force reference rises from 0 to `force_reference` over this
     time (a minimum-jerk ramp; 0: a step at t = 0)."""
 
-    position_depth: float = 0.005
-    """How far inside the nominal face [m] the task reference "position" aims
-    (pure position control against the wall, for comparison with 7.51)."""
-
-    slide_speed: float | None = None
-    """Mean tangential speed [m/s] of the pose trajectory of force-parallel
-    (a minimum-jerk profile from rest to rest, peak 1.875 times the mean);
-    None: 0.05 m/s, scaled down with a small arm's reach."""
-
-    sensor_filter_time_constant: float = 0.0
-    """Wrist sensor low-pass time constant [s]."""
-
-    sensor_noise: float = 0.0
-    """Wrist sensor noise standard deviation [N, N m]."""
-
-    sensor_delay_steps: int = 0
-    """Extra delay of the wrist sensor's reading, in plant steps."""
-
-    sensor_tare_time: float | None = None
-    """Time [s] at which the wrist sensor is zeroed; None: never (a negative
-    time, the old spelling of never, is read as None)."""
-
-    compensate_implicit_damping: bool | None = None
-    """Whether the inverse-dynamics laws (7.14, 7.40, the force laws) make up
-    for the discrete plant's implicit joint damping (it applies -D v at the
-    velocity that ends each step, which slows a light, strongly damped joint):
-    they add time_step D y to B^ y. None: where it slows some joint's response
-    by more than 1 % at the start pose (T D_i (B^-1)_ii > 0.01)."""
-
-    admittance_continuous: bool = False
+    continuous: bool = False
     """Integrate the admittance as a continuous state instead of its exact
     discrete step (slower: see benchmarks/)."""
+
+
+@dataclasses.dataclass
+class SensorConfig:
+    """The wrist force/torque sensor (`drake_control.sensors.wrist`)."""
+
+    filter_time_constant: float = 0.0
+    """Low-pass time constant [s] (0: none)."""
+
+    noise: float = 0.0
+    """Noise standard deviation [N, N m] (0: none)."""
+
+    delay_steps: int = 0
+    """Extra delay of the reading, in plant steps."""
+
+    tare_time: float | None = None
+    """Time [s] at which the sensor is zeroed; None: never."""
+
+
+def default_plant_config() -> MultibodyPlantConfig:
+    """The scenarios' plant: hydroelastic contact with point-contact fallback,
+    solved by SAP (the "lagged" approximation, with Hunt-Crossley
+    dissipation), live output ports (the wrist sensor holds its one-step-old
+    reading in its own numeric state). Its time step is `ScenarioConfig.time_step`."""
+    return MultibodyPlantConfig(
+        contact_model="hydroelastic_with_fallback",
+        discrete_contact_approximation="lagged",
+        use_sampled_output_ports=False,
+    )
+
+
+@dataclasses.dataclass(eq=False)
+class SimulationConfig:
+    """How the simulation runs: Drake's own plant and simulator configs.
+
+    Equal where every field is (pydrake's config structs compare by identity).
+    """
+
+    plant: MultibodyPlantConfig = dataclasses.field(default_factory=default_plant_config)
+    """The discrete MultibodyPlant; its time_step is `ScenarioConfig.time_step`
+    (leave plant.time_step at its default)."""
+
+    simulator: SimulatorConfig = dataclasses.field(default_factory=SimulatorConfig)
+    """The Simulator (its integrator runs only where a system has continuous state)."""
+
+    tip_resolution_hint: float | None = None
+    """Edge length [m] of the rigid tool tip's hydroelastic mesh; None: the
+    model's own 0.02 m (resolution studies; finer is slower)."""
+
+    def __eq__(self, other) -> bool:
+        return (
+            isinstance(other, SimulationConfig)
+            and _values(self.plant) == _values(other.plant)
+            and _values(self.simulator) == _values(other.simulator)
+            and self.tip_resolution_hint == other.tip_resolution_hint
+        )
+
+
+def _values(struct) -> tuple:
+    """The field values of a pydrake config struct (MultibodyPlantConfig, SimulatorConfig)."""
+    return tuple(getattr(struct, field.name) for field in type(struct).__fields__)
+
+
+@dataclasses.dataclass
+class ScenarioConfig:
+    """Everything that defines a run; loadable from YAML (`yaml_load_typed`).
+
+    None marks a default: the scenario's (registry) or the derived value its
+    field names. `drake_control.scenarios.keys` reads dotted keys (``wall.offset``)
+    and today's flat keys (``sensor_noise``), for YAML, ``--set`` and ``--vary``.
+    """
+
+    controller: str = "joint-pd"
+    """The law, one of `scenario_names()`."""
+
+    robot: str = "arm6"
+    """"arm6", "planar2", or the path of a URDF or SDF file (`robot_options`)."""
+
+    reference: str | None = None
+    """The reference motion; None: the scenario's. Joint laws: "waypoints",
+    "hold"; task laws: "line" (there and back), "circle", "point" (there,
+    then rest), "hold", "position" (aim just inside the nominal wall); force
+    laws: "press", "slide"."""
+
+    duration: float | None = None
+    """Simulated time [s]; None: the scenario's."""
+
+    time_step: float = 1e-3
+    """The plant's discrete time step [s]."""
+
+    control_period: float | None = None
+    """Controller sampling period [s] (>= time_step): the actuation is sampled
+    and held (a digital controller with a DAC); None: every plant step."""
+
+    kp: list[float] | float | int | None = None
+    """Position gains (scalar or one per joint/axis); None: derived (`gains`)."""
+
+    kd: list[float] | float | int | None = None
+    """Velocity gains; None: derived (`gains`)."""
+
+    payload_mass: float = 0.0
+    """A payload [kg] that the simulated robot carries at tool_tip and that
+    the controller's model lacks."""
+
+    force_reference: float = 10.0
+    """Commanded contact force [N] along the wall's inward normal (+x)."""
 
     seed: int = 0
     """Seed of every random source."""
 
+    robot_options: RobotOptions = dataclasses.field(default_factory=RobotOptions)
+    """What a robot from a file needs beyond the file: its flange, package
+    folders, locked joints, effort limits, damping, home pose, task axes."""
 
-def _check_finite_number(name: str, value, *, minimum: float | None = None, strict=False):
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"ScenarioConfig.{name} must be a number, got {value!r}") from None
-    if not np.isfinite(value):
-        raise InputError(f"ScenarioConfig.{name} must be finite, got {value}")
-    if minimum is not None and (value <= minimum if strict else value < minimum):
-        relation = ">" if strict else ">="
-        raise InputError(f"ScenarioConfig.{name} must be {relation} {minimum}, got {value}")
-    return value
+    gains: GainsConfig = dataclasses.field(default_factory=GainsConfig)
+    posture: PostureConfig = dataclasses.field(default_factory=PostureConfig)
+    model: ModelConfig = dataclasses.field(default_factory=ModelConfig)
+    motion: MotionConfig = dataclasses.field(default_factory=MotionConfig)
+    force: ForceConfig = dataclasses.field(default_factory=ForceConfig)
+    sensor: SensorConfig = dataclasses.field(default_factory=SensorConfig)
+    wall: WallConfig = dataclasses.field(default_factory=WallConfig)
+    simulation: SimulationConfig = dataclasses.field(default_factory=SimulationConfig)
 
-
-def validate(config: ScenarioConfig) -> ScenarioConfig:
-    """Checks every field of `config`; raises InputError naming the first bad one."""
-    if not isinstance(config, ScenarioConfig):
-        raise InputError(f"expected a ScenarioConfig, got {config!r}")
-    check_robot(config.robot)
-    if config.flange and not is_robot_file(config.robot):
-        raise InputError(
-            f"ScenarioConfig.flange is for a robot from a URDF or SDF file; {config.robot} "
-            f"has its own"
-        )
-    _check_robot_options(config.robot_options)
-    _check_posture(config.posture)
-    spec = scenario_spec(config.controller)
-    if config.reference and config.reference not in spec.references:
-        raise InputError(
-            f"unknown reference {config.reference!r} for {config.controller}; "
-            f"valid references: {', '.join(spec.references)}"
-        )
-    _check_finite_number("duration", config.duration, minimum=0.0, strict=True)
-    _check_finite_number("time_step", config.time_step, minimum=0.0, strict=True)
-    _check_finite_number("control_period", config.control_period, minimum=0.0)
-    if 0 < config.control_period < config.time_step * (1 - 1e-9):
-        raise InputError(
-            f"ScenarioConfig.control_period ({config.control_period}) must be 0 or >= "
-            f"time_step ({config.time_step})"
-        )
-    for name in (
-        "natural_frequency",
-        "damping_ratio",
-        "payload_mass",
-        "model_payload_mass",
-        "force_ramp_time",
-        "sensor_filter_time_constant",
-        "sensor_noise",
-    ):
-        _check_finite_number(name, getattr(config, name), minimum=0.0)
-    if config.slide_speed is not None:
-        _check_finite_number("slide_speed", config.slide_speed, minimum=0.0)
-    if config.admittance_mass is not None:
-        _check_finite_number("admittance_mass", config.admittance_mass, minimum=0.0, strict=True)
-    if config.admittance_damping is not None:
-        _check_finite_number("admittance_damping", config.admittance_damping, minimum=0.0)
-    _check_finite_number("approach_speed", config.approach_speed, minimum=0.0, strict=True)
-    _check_finite_number("model_mass_scale", config.model_mass_scale, minimum=0.0, strict=True)
-    _check_finite_number("tip_resolution_hint", config.tip_resolution_hint, minimum=0.0)
-    _check_finite_number("force_reference", config.force_reference)
-    if config.sensor_tare_time is not None:
-        tare = _check_finite_number("sensor_tare_time", config.sensor_tare_time)
-        config.sensor_tare_time = tare if tare >= 0 else None
-    if not isinstance(config.wall, WallConfig):
-        raise InputError(f"ScenarioConfig.wall must be a WallConfig, got {config.wall!r}")
-    config.wall.__post_init__()
-    return config
+    @property
+    def flange(self) -> str:
+        """The flange of a robot from a file (`robot_options.flange`)."""
+        return self.robot_options.flange
 
 
-def _check_robot_options(options: RobotOptions):
-    if not isinstance(options, RobotOptions):
-        raise InputError(f"ScenarioConfig.robot_options must be a RobotOptions, got {options!r}")
-    _check_finite_number("robot_options.joint_damping", options.joint_damping, minimum=0.0)
-    for name in ("effort_limits", "home_pose", "ik_guess"):
-        for value in getattr(options, name):
-            _check_finite_number(f"robot_options.{name}", value)
-    for name, value in options.locked_joints.items():
-        _check_finite_number(f"robot_options.locked_joints[{name!r}]", value)
-
-
-def _check_posture(posture: PostureConfig):
-    if not isinstance(posture, PostureConfig):
-        raise InputError(f"ScenarioConfig.posture must be a PostureConfig, got {posture!r}")
-    for value in posture.target:
-        _check_finite_number("posture.target", value)
-    for name in ("kp", "kd"):
-        gains = getattr(posture, name)
-        for value in [] if gains is None else np.atleast_1d(gains).tolist():
-            _check_finite_number(f"posture.{name}", value, minimum=0.0)
+CONFIG_SECTIONS = {
+    "robot_options": RobotOptions,
+    "gains": GainsConfig,
+    "posture": PostureConfig,
+    "model": ModelConfig,
+    "motion": MotionConfig,
+    "force": ForceConfig,
+    "sensor": SensorConfig,
+    "wall": WallConfig,
+    "simulation": SimulationConfig,
+}
+"""The sections of a ScenarioConfig and their types."""
 
 
 # --------------------------------------------------------------------------
-# The registry
+# Checks: pure, one line naming the key
 
 
-@dataclasses.dataclass(frozen=True)
-class ScenarioSpec:
-    """One shipped scenario: a law of the chapter and how it is run by default."""
-
-    family: str
-    """"joint", "task" or "force": the section of the chapter, and of `compare`."""
-    equation: str
-    """The chapter's equation numbers."""
-    references: tuple[str, ...]
-    """The reference motions it accepts; the first is its default."""
-    duration: float
-    """Default simulated time [s]."""
-    natural_frequency: float
-    """Default closed-loop natural frequency [rad/s] of the derived gains."""
-    make: Callable
-    """The factory of the law: make(laws.LawSetup) -> the controller system."""
-
-    @property
-    def reference(self) -> str:
-        return self.references[0]
+def _number(key: str, value, *, minimum: float | None = None, strict: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise InputError(f"{key} must be a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise InputError(f"{key} must be finite, got {value}")
+    if minimum is not None and (value <= minimum if strict else value < minimum):
+        raise InputError(f"{key} must be {'>' if strict else '>='} {minimum:g}, got {value:g}")
+    return value
 
 
-_JOINT = ("waypoints", "hold")
-_TASK = ("line", "circle", "point", "hold", "position")
-_FORCE = ("press", "slide")
-
-SCENARIOS: dict[str, ScenarioSpec] = {
-    "joint-pd": ScenarioSpec("joint", "7.2", _JOINT, 4.0, 12.0, laws.pd(False)),
-    "joint-pd-refvel": ScenarioSpec("joint", "7.4", _JOINT, 4.0, 12.0, laws.pd(True)),
-    "joint-pd-gravity": ScenarioSpec("joint", "7.7", _JOINT, 4.0, 12.0, laws.pd_gravity),
-    "joint-inverse-dynamics": ScenarioSpec(
-        "joint", "7.14, 7.18", _JOINT, 4.0, 12.0, laws.joint_inverse_dynamics
-    ),
-    "task-transposed-jacobian": ScenarioSpec(
-        "task", "7.22, 7.23", _TASK, 5.0, 30.0, laws.transposed_jacobian
-    ),
-    "task-inverse-jacobian": ScenarioSpec(
-        "task", "7.26, 7.27", _TASK, 5.0, 30.0, laws.inverse_jacobian
-    ),
-    "task-pd-gravity": ScenarioSpec("task", "7.29, 7.30", _TASK, 4.0, 30.0, laws.task_pd_gravity),
-    "task-inverse-dynamics": ScenarioSpec(
-        "task",
-        "7.31, 7.40",
-        ("circle", *_TASK[:1], *_TASK[2:]),
-        4.0,
-        20.0,
-        laws.task_inverse_dynamics,
-    ),
-    "force-direct": ScenarioSpec(
-        "force", "7.46-7.49, 7.51", _FORCE, 3.0, 40.0, laws.task_inverse_dynamics
-    ),
-    "force-parallel": ScenarioSpec(
-        "force", "7.46-7.50", _FORCE[::-1], 4.0, 40.0, laws.task_inverse_dynamics
-    ),
-}
-
-SECTIONS: dict[str, tuple[str, ...]] = {
-    family: tuple(name for name, spec in SCENARIOS.items() if spec.family == family)
-    for family in ("joint", "task", "force")
-}
-"""The scenarios of each section of the chapter (`drake-control compare SECTION`)."""
-
-COMPARE_REFERENCES = {"joint": "waypoints", "task": "line", "force": "slide"}
-"""The one reference every law of a section follows in `drake-control compare`."""
+def _numbers(key: str, values, *, minimum: float | None = None) -> None:
+    """`values`: a number or a list of numbers (a gain), each checked."""
+    if values is None:
+        return
+    for value in values if isinstance(values, list | tuple) else [values]:
+        _number(key, value, minimum=minimum)
 
 
-def scenario_spec(name: str) -> ScenarioSpec:
-    """Returns the registry entry of scenario `name`; InputError listing the valid ones."""
-    if name not in SCENARIOS:
-        raise InputError(f"unknown controller {name!r}; valid controllers: {', '.join(SCENARIOS)}")
-    return SCENARIOS[name]
+def check(config: ScenarioConfig) -> ScenarioConfig:
+    """Returns `config` if every value is valid; else raises InputError, one line
+    naming the first bad key and what it takes. Does not change `config`."""
+    if not isinstance(config, ScenarioConfig):
+        raise InputError(f"expected a ScenarioConfig, got {config!r}")
+    check_robot(config.robot)
+    if config.duration is not None:
+        _number("duration", config.duration, minimum=0.0, strict=True)
+    _number("time_step", config.time_step, minimum=0.0, strict=True)
+    if config.control_period is not None:
+        period = _number("control_period", config.control_period, minimum=0.0, strict=True)
+        if period < config.time_step * (1 - 1e-9):
+            raise InputError(
+                f"control_period ({period:g} s) must be >= time_step ({config.time_step:g} s), "
+                f"or None (every plant step)"
+            )
+    _numbers("kp", config.kp, minimum=0.0)
+    _numbers("kd", config.kd, minimum=0.0)
+    _number("payload_mass", config.payload_mass, minimum=0.0)
+    _number("force_reference", config.force_reference)
+    if isinstance(config.seed, bool) or not isinstance(config.seed, int) or config.seed < 0:
+        raise InputError(f"seed must be a whole number >= 0, got {config.seed!r}")
+    for name, section in CONFIG_SECTIONS.items():
+        if not isinstance(getattr(config, name), section):
+            raise InputError(f"{name} must be a {section.__name__}, got {getattr(config, name)!r}")
+    _check_robot_options(config)
+    _check_sections(config)
+    config.wall.__post_init__()  # WallConfig checks itself
+    return config
 
 
-def scenario_names() -> list[str]:
-    """Returns the names of the shipped scenarios (one per law)."""
-    return list(SCENARIOS)
+def _check_robot_options(config: ScenarioConfig):
+    options = config.robot_options
+    if options.flange and not is_robot_file(config.robot):
+        raise InputError(
+            f"robot_options.flange is for a robot from a URDF or SDF file; {config.robot} "
+            f"has its own"
+        )
+    _number("robot_options.joint_damping", options.joint_damping, minimum=0.0)
+    for name in ("effort_limits", "home_pose", "ik_guess"):
+        for value in getattr(options, name):
+            _number(f"robot_options.{name}", value)
+    for name, value in options.locked_joints.items():
+        _number(f"robot_options.locked_joints[{name!r}]", value)
 
 
-def control_period(config: "ScenarioConfig") -> float:
+def _check_sections(config: ScenarioConfig):
+    gains, force, sensor = config.gains, config.force, config.sensor
+    if gains.natural_frequency is not None:
+        _number("gains.natural_frequency", gains.natural_frequency, minimum=0.0, strict=True)
+    _number("gains.damping_ratio", gains.damping_ratio, minimum=0.0)
+    for value in config.posture.target:
+        _number("posture.target", value)
+    _numbers("posture.kp", config.posture.kp, minimum=0.0)
+    _numbers("posture.kd", config.posture.kd, minimum=0.0)
+    _number("model.payload_mass", config.model.payload_mass, minimum=0.0)
+    _number("model.mass_scale", config.model.mass_scale, minimum=0.0, strict=True)
+    for value in config.motion.initial_offset:
+        _number("motion.initial_offset", value)
+    if config.motion.slide_speed is not None:
+        _number("motion.slide_speed", config.motion.slide_speed, minimum=0.0)
+    _number("motion.position_depth", config.motion.position_depth)
+    if force.admittance_mass is not None:
+        _number("force.admittance_mass", force.admittance_mass, minimum=0.0, strict=True)
+    if force.admittance_damping is not None:
+        _number("force.admittance_damping", force.admittance_damping, minimum=0.0)
+    _number("force.approach_speed", force.approach_speed, minimum=0.0, strict=True)
+    _number("force.ramp_time", force.ramp_time, minimum=0.0)
+    _number("sensor.filter_time_constant", sensor.filter_time_constant, minimum=0.0)
+    _number("sensor.noise", sensor.noise, minimum=0.0)
+    if isinstance(sensor.delay_steps, bool) or not isinstance(sensor.delay_steps, int):
+        raise InputError(f"sensor.delay_steps must be a whole number, got {sensor.delay_steps!r}")
+    if sensor.delay_steps < 0:
+        raise InputError(f"sensor.delay_steps must be >= 0, got {sensor.delay_steps}")
+    if sensor.tare_time is not None:
+        _number("sensor.tare_time", sensor.tare_time, minimum=0.0)
+    hint = config.simulation.tip_resolution_hint
+    if hint is not None:
+        _number("simulation.tip_resolution_hint", hint, minimum=0.0, strict=True)
+    if config.simulation.plant.time_step != MultibodyPlantConfig().time_step:
+        raise InputError(
+            f"simulation.plant.time_step ({config.simulation.plant.time_step:g}) is set from "
+            f"time_step; set time_step instead"
+        )
+
+
+def control_period(config: ScenarioConfig) -> float:
     """The controller's sampling period [s]: `control_period`, or the plant's
     step where the controller runs every step."""
     return config.control_period or config.time_step
 
 
-def default_reference(config: "ScenarioConfig") -> str:
-    """The reference motion `config` runs: its own or its scenario's default."""
-    return config.reference or scenario_spec(config.controller).reference
-
-
-# --------------------------------------------------------------------------
-# Loaders
-
-
-def load_scenario(name: str, **overrides) -> ScenarioConfig:
-    """Returns the ScenarioConfig of scenario `name`, with `overrides` applied.
-
-    Raises ValueError for an unknown name or field, listing the valid ones.
-    """
-    if name not in SCENARIOS:
-        raise InputError(f"unknown scenario {name!r}; valid scenarios: {', '.join(SCENARIOS)}")
-    fields = {f.name for f in dataclasses.fields(ScenarioConfig)}
-    unknown = sorted(set(overrides) - fields)
-    if unknown:
-        raise InputError(
-            f"unknown ScenarioConfig field(s) {unknown}; valid fields: {', '.join(sorted(fields))}"
-        )
-    spec = SCENARIOS[name]
-    values = dict(controller=name, reference=spec.reference, duration=spec.duration)
-    values.update(overrides)
-    return validate(ScenarioConfig(**values))
-
-
-def load_scenario_file(filename: str) -> ScenarioConfig:
-    """Loads a ScenarioConfig from a YAML file (`yaml_load_typed`).
-
-    Fields the file leaves out keep their defaults. A file that cannot be
-    read, is not YAML, has an unknown key or a value of the wrong type is an
-    InputError that names the file and, where it can, the key.
-    """
-    try:
-        raw = yaml_load(filename=filename)
-    except OSError as error:
-        raise InputError(f"{filename}: cannot be read ({error.strerror or error})") from error
-    except yaml.YAMLError as error:
-        raise InputError(f"{filename}: not valid YAML: {' '.join(str(error).split())}") from error
-    if not isinstance(raw, dict):
-        raise InputError(f"{filename}: the YAML must be a mapping of ScenarioConfig keys")
-    try:
-        config = yaml_load_typed(schema=ScenarioConfig, filename=filename)
-    except (RuntimeError, ValueError, TypeError) as error:
-        raise InputError(f"{filename}: {_yaml_culprit(raw)}{error}") from error
-    return validate(config)
-
-
-def _yaml_culprit(raw: dict) -> str:
-    """Returns "key 'K': " for the first top-level key of the YAML mapping `raw`
-    that fails alone."""
-    for key, value in raw.items():
-        try:
-            yaml_load_typed(schema=ScenarioConfig, data=yaml_dump({key: value}))
-        except (RuntimeError, ValueError, TypeError):
-            return f"key {key!r}: "
-    return ""
+def plant_config(config: ScenarioConfig) -> MultibodyPlantConfig:
+    """The plant's config: `simulation.plant` at `time_step`."""
+    plant = copy.deepcopy(config.simulation.plant)
+    plant.time_step = config.time_step
+    return plant

@@ -1,8 +1,9 @@
 """The chapter's laws as the scenarios make them: default gains from the robot's inertia.
 
-Each factory takes a `LawSetup` (the config, the controller's model and task
-space, the start configuration) and returns the controller system; the
-registry `drake_control.config.SCENARIOS` names the factory of each scenario.
+Each factory takes a `LawSetup` (the resolved config, the controller's model
+and task space, the start and home configurations) and returns the
+controller system; the registry `drake_control.scenarios.registry.SCENARIOS`
+names the factory of each scenario.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ if TYPE_CHECKING:
 IMPLICIT_DAMPING_SHARE = 0.01
 """Where the discrete plant's implicit joint damping slows some joint's
 response by more than this share, the inverse-dynamics laws make up for it
-by default (`ScenarioConfig.compensate_implicit_damping`)."""
+by default (`GainsConfig.compensate_implicit_damping`)."""
 
 
 POSTURE_SPEED = 0.5
@@ -49,18 +50,19 @@ class LawSetup:
     """What the controller factories need."""
 
     config: ScenarioConfig
-    family: str
-    natural_frequency: float
+    """The resolved config (its gains' natural frequency is set)."""
     model: MultibodyPlant
     task: TaskSpace
     q0: np.ndarray
     """The start configuration."""
     home_q: np.ndarray
     """The home configuration (the IK of the home pose)."""
+    measured_force: bool = False
+    """Whether a force loop feeds the law the measured force (7.46)."""
 
     def bandwidth(self) -> tuple[float, float]:
-        omega = self.config.natural_frequency or self.natural_frequency
-        return omega, self.config.damping_ratio
+        gains = self.config.gains
+        return gains.natural_frequency, gains.damping_ratio
 
     def posture_target(self) -> np.ndarray:
         """The null-space posture q_0 of a redundant arm: the configured target,
@@ -73,7 +75,7 @@ class LawSetup:
         laws make up for (0: none): the configured choice, else where the share
         exceeds IMPLICIT_DAMPING_SHARE at the start."""
         step = self.config.time_step
-        compensate = self.config.compensate_implicit_damping
+        compensate = self.config.gains.compensate_implicit_damping
         if compensate is None:
             compensate = implicit_damping_share(self.model, self.q0, step) > IMPLICIT_DAMPING_SHARE
         return step if compensate else 0.0
@@ -141,7 +143,7 @@ def task_inverse_dynamics(setup: LawSetup):
         setup.task,
         kp,
         kd,
-        use_measured_force=setup.family == "force",
+        use_measured_force=setup.measured_force,
         posture_target=setup.posture_target(),
         posture_kp=posture_kp if posture.kp is None else posture.kp,
         posture_kd=posture_kd if posture.kd is None else posture.kd,

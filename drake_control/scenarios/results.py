@@ -8,7 +8,8 @@ import numpy as np
 from pydrake.systems.framework import Context
 
 from drake_control.kinematics.task_space import ANGLE_AXES, wrap_angle
-from drake_control.scenarios.config import SCENARIOS, control_period
+from drake_control.scenarios.config import control_period
+from drake_control.scenarios.registry import SCENARIOS
 
 FORCE_TOLERANCE = 0.05
 """Relative band around the force reference that counts as reached."""
@@ -30,7 +31,7 @@ METRICS: dict[str, str] = {
     "saturation_fraction": "fraction of samples with a torque at its effort limit",
     "actuation_step_rms_Nm": "largest rms step-to-step change of a torque, last 0.5 s [N m]",
     "actuation_chatter_Nm": "largest period-2 alternation of a torque, last 0.5 s [N m]",
-    "chatter_joint": "the joint (from 0) of that alternation",
+    "chatter_joint": "the joint (numbered from 1, as everywhere) of that alternation",
     "chatter_frequency_Hz": "where that joint's step-to-step power lies [Hz]",
     "steady_contact_force_N": "mean contact force on the wall along x, last 0.5 s [N]",
     "max_contact_force_N": "largest contact force magnitude on the wall [N]",
@@ -213,7 +214,7 @@ def actuation_metrics(actuation: np.ndarray, period: float) -> dict[str, float]:
     return {
         "actuation_step_rms_Nm": float(np.max(_rms(step, axis=0))) if step.size else 0.0,
         "actuation_chatter_Nm": float(chatter[worst]) if chatter.size else 0.0,
-        "chatter_joint": float(worst),
+        "chatter_joint": float(worst + 1),
         "chatter_frequency_Hz": dominant_frequency(actuation[:, worst], period),
     }
 

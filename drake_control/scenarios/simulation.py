@@ -13,7 +13,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from drake_control.errors import InputError, SimulationDiverged
 from drake_control.robots.models import tool_tip_frame
@@ -66,7 +66,7 @@ class HealthCheck:
         if too_fast.any():
             joint = int(np.argmax(too_fast))
             return (
-                f"joint {joint} reached {v[joint]:.3g} rad/s, more than {self.speed_factor:g} "
+                f"joint {joint + 1} reached {v[joint]:.3g} rad/s, more than {self.speed_factor:g} "
                 f"times its speed limit, by t = {t:.3f} s: the loop is unstable"
             )
         depth = (
@@ -134,6 +134,7 @@ def simulate(
     config = scenario.config
     label = f"{config.controller} on {robot_label(config.robot)}"
     simulator = Simulator(scenario.diagram)
+    ApplySimulatorConfig(config.simulation.simulator, simulator)
     context = simulator.get_mutable_context()
     if disable_caching:
         context.DisableCaching()

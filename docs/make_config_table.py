@@ -1,0 +1,69 @@
+"""Prints the configuration keys as Markdown tables (for the README and the docs):
+every key of a ScenarioConfig with its default and its field's docstring, then
+today's flat keys and the nested keys they stand for.
+
+`python docs/make_config_table.py`
+"""
+
+import ast
+import dataclasses
+import inspect
+import textwrap
+
+from drake_control.scenarios.config import CONFIG_SECTIONS, ScenarioConfig
+from drake_control.scenarios.keys import ALIASES, _walk
+
+
+def field_docs(kind) -> dict[str, str]:
+    """The docstring under each field of the dataclass `kind` (its source)."""
+    tree = ast.parse(textwrap.dedent(inspect.getsource(kind)))
+    body = tree.body[0].body
+    docs = {}
+    for node, following in zip(body, body[1:] + [None], strict=True):
+        if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            if (
+                isinstance(following, ast.Expr)
+                and isinstance(following.value, ast.Constant)
+                and isinstance(following.value.value, str)
+            ):
+                docs[node.target.id] = " ".join(following.value.value.split())
+    return docs
+
+
+def default(kind, name: str) -> str:
+    for field in dataclasses.fields(kind):
+        if field.name == name:
+            if field.default is not dataclasses.MISSING:
+                return repr(field.default).replace("'", '"') if field.default != "" else '""'
+            return repr(field.default_factory()) if field.default_factory is not list else "[]"
+    return ""
+
+
+def rows() -> list[str]:
+    kinds = {"": ScenarioConfig, **{f"{name}.": kind for name, kind in CONFIG_SECTIONS.items()}}
+    out = []
+    for key, section in _walk(ScenarioConfig):
+        prefix, _, name = key.rpartition(".")
+        kind = kinds.get(f"{prefix}." if prefix else "")
+        if section:
+            doc = inspect.getdoc(CONFIG_SECTIONS[key]) if key in CONFIG_SECTIONS else ""
+            if key.startswith("simulation."):
+                doc = f"Drake's `{type(getattr(ScenarioConfig().simulation, name)).__name__}` (its own fields)"
+            out.append(f"| `{key}` | | {doc.splitlines()[0] if doc else ''} |")
+            continue
+        if kind is None:  # a field of a pydrake struct: Drake documents it
+            continue
+        out.append(f"| `{key}` | `{default(kind, name)}` | {field_docs(kind).get(name, '')} |")
+    return out
+
+
+def main():
+    print("| key | default | meaning |\n|---|---|---|")
+    print("\n".join(rows()))
+    print("\n| today's flat key | the key it stands for |\n|---|---|")
+    for old, (new, _) in ALIASES.items():
+        print(f"| `{old}` | `{new}` |")
+
+
+if __name__ == "__main__":
+    main()
