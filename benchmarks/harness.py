@@ -41,7 +41,7 @@ from drake_control import (
     simulate,
 )
 from drake_control.scenarios import simulation as simulation_module
-from drake_control.scenarios.builder import plant_config
+from drake_control.scenarios.config import ScenarioConfig, plant_config
 from drake_control.scenarios.registry import SCENARIOS
 from drake_control.scenarios.registry import SECTIONS as CLI_SECTIONS
 
@@ -141,7 +141,7 @@ def add_scene(
     """The scenarios' scene: the discrete plant (SAP, hydroelastic) with the
     robot (arm6 by default; `flange` and `options` for a robot from a file)
     and the wall."""
-    plant, _ = AddMultibodyPlant(plant_config(time_step), builder)
+    plant, _ = AddMultibodyPlant(plant_config(ScenarioConfig(time_step=time_step)), builder)
     instance = add_robot(plant, robot, flange=flange, options=options)
     if payload_mass:
         from drake_control.robots.models import add_payload

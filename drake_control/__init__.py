@@ -5,6 +5,7 @@ Joint space (7.1), task space (7.2) and contact-force control (7.3), each law a
 wire them to a discrete MultibodyPlant whose arm touches a compliant wall.
 """
 
+from drake_control import _moved
 from drake_control.controllers.force import ForceAdmittance, ParallelComposition
 from drake_control.controllers.gains import joint_gains, task_gains, task_inertia, unit_gains
 from drake_control.controllers.joint import (
@@ -105,3 +106,5 @@ __all__ = [
     "task_inertia",
     "unit_gains",
 ]
+
+_moved.install()  # the module paths of the flat layout of earlier versions

@@ -437,8 +437,9 @@ def test_wheel_ships_the_models_and_loads_them(tmp_path):
     with zipfile.ZipFile(wheel) as archive:
         names = set(archive.namelist())
         for model in ("package.xml", "arm6.sdf", "planar2.sdf", "wall.sdf"):
-            assert f"drake_control/models/{model}" in names, sorted(names)
-        assert "drake_control/models.py" in names
+            assert f"drake_control/model_files/{model}" in names, sorted(names)
+        assert "drake_control/robots/models.py" in names
+        assert not any(n.startswith("drake_control/models/") for n in names), "no shadowed name"
         site = tmp_path / "site"
         archive.extractall(site)
     # Run from an empty folder with only the extracted wheel and the venv's
@@ -452,7 +453,7 @@ def test_wheel_ships_the_models_and_loads_them(tmp_path):
         site = Path(sys.argv[1]).resolve()
         assert Path(drake_control.__file__).resolve().is_relative_to(site), drake_control.__file__
         d = m.models_dir().resolve()
-        assert d == site / "drake_control" / "models", d
+        assert d == site / "drake_control" / "model_files", d
         from pydrake.multibody.plant import MultibodyPlant
         plant = MultibodyPlant(0.0)
         (instance,) = m.make_parser(plant).AddModels(url="package://drake_control/arm6.sdf")

@@ -77,9 +77,8 @@ from pydrake.systems.primitives import Adder, Demultiplexer, LinearSystem, Multi
 from drake_control._systems import as_gain, check_positive
 from drake_control.errors import InputError
 from drake_control.references.trajectories import ReferenceOutputs
-from drake_control.sensors.wrist import WristForceSensor
 
-__all__ = ["ForceAdmittance", "ParallelComposition", "WristForceSensor"]
+__all__ = ["ForceAdmittance", "ParallelComposition"]
 
 
 class ForceAdmittance(ReferenceOutputs, Diagram):

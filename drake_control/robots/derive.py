@@ -5,6 +5,8 @@ singularity (`derive_setup`).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from drake_control.errors import InputError
@@ -16,15 +18,39 @@ from drake_control.kinematics.task_space import (
     TaskSpace,
     check_axes,
 )
+from drake_control.robots.models import check_robot
+from drake_control.robots.robot_file import RobotOptions
 from drake_control.robots.setups import (
     CIRCLE_RADIUS,
     HALF_PI,
     HOME_GAP,
+    ROBOT_SETUPS,
     SEGMENT,
     STANDARD_REACH,
     RobotSetup,
 )
 from drake_control.robots.wall import DEFAULT_WALL_DISTANCE
+
+
+def robot_setup(
+    robot: str, options: RobotOptions, wall_distance: float | None, model, tip_radius: float
+) -> RobotSetup:
+    """The setup of `robot`: a shipped robot's own, or the one derived for a
+    robot from a file on its controller model `model` (its wall where
+    `wall_distance` is None; `tip_radius` [m] is its tool tip's)."""
+    check_robot(robot)
+    if robot in ROBOT_SETUPS:
+        return ROBOT_SETUPS[robot]
+    key = (robot, repr(options), wall_distance, tip_radius)
+    if key not in _DERIVED:
+        _DERIVED[key] = derive_setup(
+            model, options, wall_distance, tip_radius, label=Path(robot).name
+        )
+    return _DERIVED[key]
+
+
+_DERIVED: dict[tuple, RobotSetup] = {}
+"""The derived setups, by what they are derived from (a search takes ~1 s)."""
 
 # The motions of a derived setup, as for arm6 (task axes x y z phi theta psi):
 # away from the wall and back, the circle in the wall's plane, the slide along y.

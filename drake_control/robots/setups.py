@@ -4,20 +4,17 @@ A `RobotSetup` says what a scenario needs to know of a robot beyond its
 model file: its task axes, the tool's home pose 2.5 cm before the nominal
 wall, an IK guess on the intended branch, and the offsets of its motions
 (`drake_control.scenarios.motions` turns them into references). The shipped
-robots' setups are written out; `robot_setup` derives one for a robot from
-a file (`drake_control.robots.derive`).
+robots' setups are written out; `drake_control.robots.derive.robot_setup`
+derives one for a robot from a file.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 
 from drake_control.kinematics.task_space import AXES
-from drake_control.robots.models import check_robot
-from drake_control.robots.robot_file import RobotOptions
 from drake_control.robots.wall import DEFAULT_WALL_DISTANCE
 
 
@@ -99,26 +96,3 @@ STANDARD_REACH = 0.85
 standard scene fits: the wall at 0.6 m, home heights of 0.1-0.7 m and arm6's
 motions (arm6 and the UR5 reach 1.05 m with the tool). A smaller arm's scene
 is scaled by reach / STANDARD_REACH."""
-
-
-def robot_setup(
-    robot: str, options: RobotOptions, wall_distance: float | None, model, tip_radius: float
-) -> RobotSetup:
-    """The setup of `robot`: a shipped robot's own, or the one derived for a
-    robot from a file on its controller model `model` (its wall where
-    `wall_distance` is None; `tip_radius` [m] is its tool tip's)."""
-    from drake_control.robots.derive import derive_setup
-
-    check_robot(robot)
-    if robot in ROBOT_SETUPS:
-        return ROBOT_SETUPS[robot]
-    key = (robot, repr(options), wall_distance, tip_radius)
-    if key not in _DERIVED:
-        _DERIVED[key] = derive_setup(
-            model, options, wall_distance, tip_radius, label=Path(robot).name
-        )
-    return _DERIVED[key]
-
-
-_DERIVED: dict[tuple, RobotSetup] = {}
-"""The derived setups, by what they are derived from (a search takes ~1 s)."""

@@ -38,8 +38,9 @@ from drake_control.references.trajectories import (
     joint_trajectory,
     task_reference_source,
 )
+from drake_control.robots.derive import robot_setup
 from drake_control.robots.models import add_payload, add_robot, make_controller_model, sensor_joint
-from drake_control.robots.setups import RobotSetup, robot_setup
+from drake_control.robots.setups import RobotSetup
 from drake_control.robots.wall import add_wall
 from drake_control.scenarios.config import ScenarioConfig, plant_config
 from drake_control.scenarios.laws import LawSetup

@@ -12,7 +12,6 @@ or the derived value that the field's docstring names. `check` validates a
 config without changing it; the registry's `resolve` fills its defaults.
 """
 
-
 import copy
 import dataclasses
 import math
@@ -178,10 +177,27 @@ class SimulationConfig:
             and self.tip_resolution_hint == other.tip_resolution_hint
         )
 
+    def __getstate__(self) -> dict:
+        """Picklable (a sweep sends configs to its workers): the structs by field."""
+        return {
+            "plant": _fields_of(self.plant),
+            "simulator": _fields_of(self.simulator),
+            "tip_resolution_hint": self.tip_resolution_hint,
+        }
+
+    def __setstate__(self, state: dict):
+        self.plant = MultibodyPlantConfig(**state["plant"])
+        self.simulator = SimulatorConfig(**state["simulator"])
+        self.tip_resolution_hint = state["tip_resolution_hint"]
+
 
 def _values(struct) -> tuple:
     """The field values of a pydrake config struct (MultibodyPlantConfig, SimulatorConfig)."""
-    return tuple(getattr(struct, field.name) for field in type(struct).__fields__)
+    return tuple(_fields_of(struct).values())
+
+
+def _fields_of(struct) -> dict:
+    return {field.name: getattr(struct, field.name) for field in type(struct).__fields__}
 
 
 @dataclasses.dataclass

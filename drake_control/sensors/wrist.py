@@ -6,11 +6,14 @@ the wall gives +x), dual to the pose x (see `TaskSpace.task_force`).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import Adder, LinearSystem, PassThrough
+from pydrake.systems.primitives import Adder, LinearSystem, PassThrough, TrajectoryLinearSystem
+from pydrake.trajectories import PiecewisePolynomial
 
 from drake_control._systems import (
     as_gain,
@@ -24,9 +27,6 @@ from drake_control.kinematics import vector3
 from drake_control.kinematics.task_space import TaskSpace
 from drake_control.robots.models import SENSOR_JOINT, sensor_joint
 from drake_control.sensors.weld_reaction import WeldReaction
-
-_NEVER = 1e300
-"""[s] The period of the tare's one-shot event (it fires once, at tare_time)."""
 
 
 class WristForceSensor(Diagram):
@@ -127,7 +127,7 @@ class WristForceSensor(Diagram):
         self.tare_time = tare_time
 
         builder = DiagramBuilder()
-        output = builder.AddNamedSystem("output", SensorOutput(task, tare_time))
+        output = builder.AddNamedSystem("output", SensorOutput(task, tare=tare_time is not None))
         q_default = (
             plant.GetDefaultPositions()
             if robot_instance is None
@@ -156,6 +156,10 @@ class WristForceSensor(Diagram):
             reading = total.get_output_port()
         builder.Connect(reading, hold.get_input_port())
         builder.Connect(hold.get_output_port(), output.get_input_port_reading())
+        if tare_time is not None:
+            tare = builder.AddNamedSystem("tare", tare_capture(tare_time, self.period))
+            builder.Connect(output.get_output_port_tip_wrench(), tare.get_input_port())
+            builder.Connect(tare.get_output_port(), output.get_input_port_zero())
         builder.ExportInput(output.get_input_port_estimated_state(), "estimated_state")
         builder.ExportOutput(output.get_output_port_measured_force(), "measured_force")
         builder.ExportOutput(output.get_output_port_wrench(), "wrench")
@@ -247,7 +251,7 @@ class SensorOutput(LeafSystem):
         - wrench
     """
 
-    def __init__(self, task: TaskSpace, tare_time: float | None):
+    def __init__(self, task: TaskSpace, tare: bool = False):
         super().__init__()
         self.task = task
         model = task.model
@@ -276,11 +280,8 @@ class SensorOutput(LeafSystem):
         self._estimated_state = self.DeclareVectorInputPort(
             "estimated_state", 2 * model.num_velocities()
         )
-        self._tare = self.DeclareDiscreteState(6)  # the zero, at the tip in Jc
-        self._has_tare = tare_time is not None
-        if self._has_tare:
-            self.DeclarePeriodicDiscreteUpdateEvent(_NEVER, tare_time, weak_callback(self._Tare))
-        tickets = {self.all_input_ports_ticket(), self.xd_ticket()}
+        self._zero = self.DeclareVectorInputPort("zero", 6) if tare else None
+        tickets = {self.all_input_ports_ticket()}
         self._measured_force = self.DeclareVectorOutputPort(
             "measured_force",
             task.num_axes,
@@ -289,6 +290,19 @@ class SensorOutput(LeafSystem):
         )
         self._wrench = self.DeclareVectorOutputPort(
             "wrench", 6, weak_callback(self._CalcWrench), prerequisites_of_calc=tickets
+        )
+        # The wrench before the tare depends on the reading and the state, not
+        # on the zero: the tare's capture reads it without an algebraic loop.
+        untared = {
+            self.input_port_ticket(port.get_index())
+            for port in (self._reading, self._estimated_state)
+        }
+        self._tip_wrench = (
+            self.DeclareVectorOutputPort(
+                "tip_wrench", 6, weak_callback(self._CalcTipWrench), prerequisites_of_calc=untared
+            )
+            if tare
+            else None
         )
 
     def get_input_port_reading(self):
@@ -302,6 +316,12 @@ class SensorOutput(LeafSystem):
 
     def get_output_port_wrench(self):
         return self._wrench
+
+    def get_input_port_zero(self):
+        return self._zero
+
+    def get_output_port_tip_wrench(self):
+        return self._tip_wrench
 
     def rest_reading(self, q) -> np.ndarray:
         """The weld's reading [torque; force] in Jc of the tool at rest in free space
@@ -345,8 +365,8 @@ class SensorOutput(LeafSystem):
         """Returns (torque_W, force_W) that the tool exerts on the environment, at the
         tip, and the rows of R_WJc."""
         wrench_Jc, R_WJc = self._tip_wrench_Jc(context)
-        if self._has_tare:  # else the zero stays 0
-            zero = context.get_discrete_state(self._tare).get_value().tolist()
+        if self._zero is not None:  # the tare's zero
+            zero = self._zero.Eval(context).tolist()
             wrench_Jc = [w - z for w, z in zip(wrench_Jc, zero, strict=True)]
         return vector3.rotate(R_WJc, wrench_Jc[:3]), vector3.rotate(R_WJc, wrench_Jc[3:]), R_WJc
 
@@ -365,5 +385,22 @@ class SensorOutput(LeafSystem):
         torque_W, force_W, _ = self._environment_wrench(context)
         output.SetFromVector(torque_W + force_W)
 
-    def _Tare(self, context: Context, discrete_state):
-        discrete_state.set_value(self._tare, self._tip_wrench_Jc(context)[0])
+    def _CalcTipWrench(self, context: Context, output: BasicVector):
+        output.SetFromVector(self._tip_wrench_Jc(context)[0])
+
+
+def tare_capture(tare_time: float, period: float) -> TrajectoryLinearSystem:
+    """The tare's zero: z <- (1 - p) z + p w at every sample, with p = 1 only at
+    the first sample at or after `tare_time` and 0 elsewhere: the zero takes
+    the tip's wrench w once and holds it. A time-varying linear system in
+    C++: pydrake has no one-time timed event (a witness function would need
+    the simulator's integrator accuracy), and no Python callback runs per step."""
+    sample = math.ceil(tare_time / period - 1e-9) * period
+    breaks = [-1.0, sample - period / 2, sample + period / 2, sample + 1.0]
+    pulse = (0.0, 1.0, 0.0, 0.0)
+    eye, zero = np.eye(6), np.zeros((6, 6))
+    A = PiecewisePolynomial.ZeroOrderHold(breaks, [(1.0 - p) * eye for p in pulse])
+    B = PiecewisePolynomial.ZeroOrderHold(breaks, [p * eye for p in pulse])
+    return TrajectoryLinearSystem(
+        A, B, PiecewisePolynomial(eye), PiecewisePolynomial(zero), time_period=period
+    )
