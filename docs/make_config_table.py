@@ -48,7 +48,8 @@ def rows() -> list[str]:
         if section:
             doc = inspect.getdoc(CONFIG_SECTIONS[key]) if key in CONFIG_SECTIONS else ""
             if key.startswith("simulation."):
-                doc = f"Drake's `{type(getattr(ScenarioConfig().simulation, name)).__name__}` (its own fields)"
+                struct = type(getattr(ScenarioConfig().simulation, name)).__name__
+                doc = f"Drake's `{struct}` (its own fields)"
             out.append(f"| `{key}` | | {doc.splitlines()[0] if doc else ''} |")
             continue
         if kind is None:  # a field of a pydrake struct: Drake documents it

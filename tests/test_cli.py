@@ -23,7 +23,7 @@ def test_list_names_every_scenario_with_its_defaults(capsys):
     header, *rows = capsys.readouterr().out.splitlines()
     assert header.split()[:5] == ["scenario", "family", "equations", "duration", "references"]
     assert [row.split()[0] for row in rows] == scenario_names()
-    for row, (name, spec) in zip(rows, SCENARIOS.items(), strict=True):
+    for row, spec in zip(rows, SCENARIOS.values(), strict=True):
         assert f"{spec.duration:g} s" in row and f"(default: {spec.reference})" in row, row
 
 

@@ -44,7 +44,7 @@ def test_a_design_is_the_validated_product_of_the_values_times_the_seeds():
         ("force_referense=5", "unknown key 'force_referense'; did you mean force_reference?"),
         ("wall.modulus=1e6", "unknown key 'wall.modulus'; did you mean wall.hydroelastic_modulus"),
         ("duration=-1", "--vary duration must be > 0"),
-        ("wall.hydroelastic_modulus=soft", "wall.hydroelastic_modulus must be a number, got 'soft'"),
+        ("wall.hydroelastic_modulus=soft", "hydroelastic_modulus must be a number, got 'soft'"),
         ("kp=nan", "kp must be finite, got nan"),
         ("kp=[100,abc]", "kp must be a number or a list of numbers"),
         ("robot=puma", "valid robots"),
