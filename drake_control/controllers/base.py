@@ -59,6 +59,11 @@ class ModelBasedController(LeafSystem):
                 f"{type(self).__name__} needs a fully actuated model (one actuator per joint)"
             )
         self._model = model
+        # A scratch context of the model, not state: every evaluation sets it
+        # from its input before reading it, and no value crosses evaluations,
+        # so the Simulator's one-at-a-time evaluations can share it. A cache
+        # entry would make it per-Context (for several simulations of one
+        # diagram at once, in threads), at a few microseconds per evaluation.
         self._model_context = model.CreateDefaultContext()
         self._model_is_continuous = model.time_step() == 0.0
         self._forces = MultibodyForces(model)

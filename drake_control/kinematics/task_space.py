@@ -192,6 +192,8 @@ class TaskSpace:
         self._uses_angles = self._angle_rows.size > 0
         # Whether x is a selection of [x y z] (or of all six) rather than all of it.
         self._selects = not np.array_equal(self._rows, np.arange(6 if self._uses_angles else 3))
+        # Scratch for the per-configuration queries (pose_and_jacobian, poses):
+        # set before every read, never state.
         self._context = model.CreateDefaultContext()
         try:
             self._chain = JointChain(model, self._frame)

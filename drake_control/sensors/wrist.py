@@ -260,6 +260,11 @@ class SensorOutput(LeafSystem):
         tool = sensor_joint.child_body()
         tool_inertia = tool.default_spatial_inertia()
         self._weight_W = (tool_inertia.get_mass() * model.gravity_field().gravity_vector()).tolist()
+        # A scratch context of the model, not state: every evaluation sets it
+        # from its input before reading it, and no value crosses evaluations,
+        # so the Simulator's one-at-a-time evaluations can share it. A cache
+        # entry would make it per-Context (for several simulations of one
+        # diagram at once, in threads), at a few microseconds per evaluation.
         self._model_context = model.CreateDefaultContext()
         self._continuous = model.time_step() == 0.0
         X_JcTip = model.GetFrameByName(task.frame_name).CalcPose(
