@@ -229,31 +229,7 @@ def linearize(
         raise InputError(f"the operating time must be a time >= 0 s, got {at}")
     at = round(at / period) * period
 
-    simulator = operating_point(scenario, at)
-    base = simulator.get_context().Clone()
-    for logger in scenario.loggers.values():
-        logger.FindMutableLog(base).Clear()
-    state = _NumericState(scenario, base)
-    context = simulator.get_mutable_context()
-    no_initialization = InitializeParams(suppress_initialization_events=True)
-
-    def step(z: np.ndarray) -> np.ndarray:
-        context.SetTimeStateAndParametersFrom(base)
-        state.set(context, z)
-        simulator.Initialize(no_initialization)
-        simulator.AdvanceTo(at + period)
-        return state.get(context)
-
-    def jacobian(z: np.ndarray) -> np.ndarray:
-        A = np.empty((z.size, z.size))
-        for i in range(z.size):
-            delta = epsilon * max(1.0, abs(z[i]))
-            plus, minus = z.copy(), z.copy()
-            plus[i] += delta
-            minus[i] -= delta
-            A[:, i] = (step(plus) - step(minus)) / (2 * delta)
-        return A
-
+    step, jacobian, state, base = _step_map(scenario, at, period, epsilon)
     z = state.get(base)
     A = jacobian(z)
     orbit = _period_two_amplitude(z, step)
@@ -313,6 +289,38 @@ def _null_space_modes(
             if np.linalg.norm(part) > 0
         )
     return out
+
+
+def _step_map(scenario: Scenario, at: float, period: float, epsilon: float):
+    """The one-period step map z(at + P) = step(z(at)) over the numeric state,
+    advanced by the Simulator from the state the run reaches at `at`; its
+    central-difference Jacobian; the state's reader and the base context."""
+    simulator = operating_point(scenario, at)
+    base = simulator.get_context().Clone()
+    for logger in scenario.loggers.values():
+        logger.FindMutableLog(base).Clear()
+    state = _NumericState(scenario, base)
+    context = simulator.get_mutable_context()
+    no_initialization = InitializeParams(suppress_initialization_events=True)
+
+    def step(z: np.ndarray) -> np.ndarray:
+        context.SetTimeStateAndParametersFrom(base)
+        state.set(context, z)
+        simulator.Initialize(no_initialization)
+        simulator.AdvanceTo(at + period)
+        return state.get(context)
+
+    def jacobian(z: np.ndarray) -> np.ndarray:
+        A = np.empty((z.size, z.size))
+        for i in range(z.size):
+            delta = epsilon * max(1.0, abs(z[i]))
+            plus, minus = z.copy(), z.copy()
+            plus[i] += delta
+            minus[i] -= delta
+            A[:, i] = (step(plus) - step(minus)) / (2 * delta)
+        return A
+
+    return step, jacobian, state, base
 
 
 def _period_two_amplitude(z0: np.ndarray, step) -> np.ndarray | None:

@@ -88,13 +88,35 @@ def writable(path: str | None, what: str, suffixes: Sequence[str] = ()) -> Path 
 
 
 def make_parser() -> argparse.ArgumentParser:
+    """The parser of ``drake-control`` and its commands."""
     parser = _Parser(
         prog="drake-control",
         description="Robot control laws of the chapter 'Robot control' on a simulated arm.",
     )
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    commands.add_parser("list", help="list the scenarios")
+    commands.add_parser("list", help="list the scenarios and their defaults")
+    _add_run(commands)
+    _add_analyze(commands)
+    _add_sweep(commands)
+    compare = commands.add_parser("compare", help="run the laws of one section side by side")
+    compare.add_argument("section", metavar="SECTION", help=f"one of: {', '.join(SECTIONS)}")
+    add_common(compare)
+    compare.add_argument("--plot", metavar="FILE", help="write a PNG comparing the laws")
+    return parser
 
+
+def _scenario(command):
+    """NAME or --config FILE, and the common options."""
+    command.add_argument(
+        "name", metavar="NAME", nargs="?", help="a scenario (see 'drake-control list')"
+    )
+    command.add_argument(
+        "--config", metavar="YAML", help="a ScenarioConfig YAML file, instead of NAME"
+    )
+    add_common(command)
+
+
+def _add_run(commands):
     run = commands.add_parser(
         "run",
         help="simulate one scenario",
@@ -105,47 +127,34 @@ def make_parser() -> argparse.ArgumentParser:
         "then waits for Enter so the page stays served (without a terminal it exits).",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    run.add_argument(
-        "name", metavar="NAME", nargs="?", help="a scenario (see 'drake-control list')"
-    )
-    add_common(run)
+    _scenario(run)
     run.add_argument("--no-meshcat", action="store_true", help="do not start MeshCat")
     run.add_argument("--html", metavar="FILE", help="write a self-contained MeshCat playback page")
     run.add_argument("--plot", metavar="FILE", help="write a PNG of the signals")
     run.add_argument("--csv", metavar="FILE", help="write the signals as CSV (time first)")
     run.add_argument("--realtime", action="store_true", help="run at wall-clock speed")
-    run.add_argument(
-        "--config",
-        metavar="YAML",
-        help="a ScenarioConfig YAML file (then NAME, optional, is not used)",
-    )
 
+
+def _add_analyze(commands):
     analyze = commands.add_parser(
         "analyze", help="linearize a scenario's closed loop: eigenvalues, spectral radius"
     )
-    analyze.add_argument(
-        "name", metavar="NAME", nargs="?", help="a scenario (see 'drake-control list')"
-    )
-    add_common(analyze)
+    _scenario(analyze)
     analyze.add_argument(
         "--at", metavar="T", type=float, help="operating point [s] (default: the duration)"
     )
     analyze.add_argument("--plot", metavar="FILE", help="write a PNG of the poles")
-    analyze.add_argument(
-        "--config", metavar="YAML", help="a ScenarioConfig YAML file, instead of NAME"
-    )
 
+
+def _add_sweep(commands):
     sweep = commands.add_parser("sweep", help="run a grid of parameter values on Dask")
-    sweep.add_argument(
-        "name", metavar="NAME", nargs="?", help="a scenario (see 'drake-control list')"
-    )
-    add_common(sweep)
+    _scenario(sweep)
     sweep.add_argument(
         "--vary",
         metavar="KEY=V1,V2|KEY=LO:HI:N",
         action="append",
         required=True,
-        help="a ScenarioConfig field (wall.* for the wall's) and its values; repeat for a grid",
+        help="a config key (as --set takes it) and its values; repeat for a grid",
     )
     sweep.add_argument("--seeds", metavar="N", type=int, default=1, help="seeds per point")
     sweep.add_argument("--workers", metavar="N", type=int, help="local workers (default: cores)")
@@ -153,15 +162,6 @@ def make_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--csv", metavar="FILE", help="write one row per point")
     sweep.add_argument("--plot", metavar="FILE", help="write a PNG (heatmap or lines)")
     sweep.add_argument("--metric", metavar="NAME", help="the metric to plot")
-    sweep.add_argument(
-        "--config", metavar="YAML", help="a ScenarioConfig YAML file, instead of NAME"
-    )
-
-    compare = commands.add_parser("compare", help="run the laws of one section side by side")
-    compare.add_argument("section", metavar="SECTION", help=f"one of: {', '.join(SECTIONS)}")
-    add_common(compare)
-    compare.add_argument("--plot", metavar="FILE", help="write a PNG comparing the laws")
-    return parser
 
 
 def add_common(parser):

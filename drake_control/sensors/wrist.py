@@ -134,6 +134,21 @@ class WristForceSensor(Diagram):
             else plant.GetDefaultPositions(robot_instance)
         )
         hold = builder.AddNamedSystem("hold", self._hold(output.rest_reading(q_default)))
+        reading = self._reading(builder, plant, robot_instance, weld_reading)
+        builder.Connect(reading, hold.get_input_port())
+        builder.Connect(hold.get_output_port(), output.get_input_port_reading())
+        if tare_time is not None:
+            tare = builder.AddNamedSystem("tare", tare_capture(tare_time, self.period))
+            builder.Connect(output.get_output_port_tip_wrench(), tare.get_input_port())
+            builder.Connect(tare.get_output_port(), output.get_input_port_zero())
+        builder.ExportInput(output.get_input_port_estimated_state(), "estimated_state")
+        builder.ExportOutput(output.get_output_port_measured_force(), "measured_force")
+        builder.ExportOutput(output.get_output_port_wrench(), "wrench")
+        builder.BuildInto(self)
+
+    def _reading(self, builder, plant, robot_instance, weld_reading: bool):
+        """The weld's reading (from an input, or read from the plant's reaction
+        forces), with the seeded noise added where there is some."""
         if weld_reading:
             reading = builder.AddNamedSystem("weld_reading", PassThrough(6)).get_output_port()
             builder.ExportInput(reading.get_system().get_input_port(), "weld_reading")
@@ -154,16 +169,7 @@ class WristForceSensor(Diagram):
             builder.Connect(reading, total.get_input_port(0))
             builder.Connect(noise.get_output_port(), total.get_input_port(1))
             reading = total.get_output_port()
-        builder.Connect(reading, hold.get_input_port())
-        builder.Connect(hold.get_output_port(), output.get_input_port_reading())
-        if tare_time is not None:
-            tare = builder.AddNamedSystem("tare", tare_capture(tare_time, self.period))
-            builder.Connect(output.get_output_port_tip_wrench(), tare.get_input_port())
-            builder.Connect(tare.get_output_port(), output.get_input_port_zero())
-        builder.ExportInput(output.get_input_port_estimated_state(), "estimated_state")
-        builder.ExportOutput(output.get_output_port_measured_force(), "measured_force")
-        builder.ExportOutput(output.get_output_port_wrench(), "wrench")
-        builder.BuildInto(self)
+        return reading
 
     def _hold(self, rest: np.ndarray) -> LinearSystem:
         """The sample-and-hold, low-pass and delay line: state [r_0; ...; r_d] (6 each),
