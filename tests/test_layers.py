@@ -92,3 +92,17 @@ def test_no_modules_import_each_other_around_a_circle():
 
     for module in sorted(graph):
         visit(module, [])
+
+
+def test_the_wheel_lists_every_subpackage():
+    """pyproject.toml lists the packages (the model files' folder lies outside
+    drake_control/, so no finder is used): every subpackage must be there."""
+    tomllib = pytest.importorskip("tomllib")  # Python 3.11 on
+    pyproject = tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text())
+    listed = set(pyproject["tool"]["setuptools"]["packages"])
+    found = {
+        ".".join(("drake_control", *init.parent.relative_to(PACKAGE).parts))
+        for init in PACKAGE.rglob("__init__.py")
+    }
+    assert found - listed == set(), "add these to [tool.setuptools] packages"
+    assert listed - found == {"drake_control.model_files"}
