@@ -35,7 +35,8 @@ WINDOW = (1024, 768)
 
 
 def chromium_screenshot(page: Path, png: Path, attempts: int = 4, timeout: float = 90.0):
-    """Screenshots `page` with headless Chromium (the command of DESIGN.md section 8).
+    """Screenshots `page` with headless Chromium (docs/design-facts.md, "Rendering
+    the MeshCat page headless").
 
     The one-shot ``--virtual-time-budget`` command sometimes never exits (a
     Chromium race with the page's ``fetch("data:...")``), so each attempt has

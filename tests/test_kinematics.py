@@ -25,7 +25,7 @@ from drake_control.kinematics.task_space import (
 )
 
 ROBOT_AXES = {"arm6": AXES, "planar2": ("x", "z")}
-"""The task axes each robot is controlled in (DESIGN.md section 3)."""
+"""The task axes each robot is controlled in (docs/design-facts.md, "The task axes")."""
 
 CASES = [
     ("arm6", AXES),
