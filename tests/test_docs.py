@@ -103,3 +103,12 @@ def test_the_site_builds_strictly_with_every_public_name(tmp_path):
     assert missing == []
     for name in drake_control.scenario_names():
         assert (source / "_generated" / "diagrams" / f"{name}.svg").stat().st_size > 1000, name
+
+
+def test_ci_builds_the_docs_strictly_with_the_documented_command():
+    command = "python -m sphinx -W --keep-going"
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert f"{command} -q docs docs/_build/html" in ci
+    assert '".[test,docs]"' in ci and "graphviz" in ci
+    install = (DOCS / "guide" / "install.md").read_text()
+    assert f'pip install -e ".[docs]" && {command} docs docs/_build/html' in install
