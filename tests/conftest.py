@@ -1,4 +1,5 @@
-"""Shared fixtures: the controller models are built once per test session."""
+"""Shared fixtures: the robots, the controller models (built once per session),
+scenario runs (each once per session) and the helpers of the closed-loop tests."""
 
 import functools
 
@@ -9,8 +10,16 @@ from drake_control import ROBOTS, load_scenario, make_controller_model, simulate
 
 
 @functools.cache
-def controller_model(robot: str, payload_mass: float = 0.0):
+def _controller_model(robot: str, payload_mass: float = 0.0):
     return make_controller_model(robot, payload_mass=payload_mass)
+
+
+
+
+@pytest.fixture(name="controller_model", scope="session")
+def _controller_model_fixture():
+    """controller_model(robot, payload_mass=0.0): the controller's model, one per session."""
+    return _controller_model
 
 
 @pytest.fixture(params=ROBOTS)
@@ -32,9 +41,7 @@ def scenario_run():
     return run
 
 
-def settle_from_offset(controller: str, robot: str, omega: float, offset):
-    """`controller`'s scenario holding its start pose for 1 s from rest `offset`
-    (rad per joint) away, with critical gains kp = w^2, kd = 2 w."""
+def _settle_from_offset(controller: str, robot: str, omega: float, offset):
     return simulate(
         load_scenario(
             controller,
@@ -48,16 +55,27 @@ def settle_from_offset(controller: str, robot: str, omega: float, offset):
     )
 
 
-def critically_damped(e0, omega: float, t: np.ndarray) -> np.ndarray:
-    """e(t) = e0 (1 + w t) exp(-w t), the solution of e'' + 2 w e' + w^2 e = 0
-    from rest at e0, at the times `t` (one row per time)."""
+@pytest.fixture(scope="session")
+def settle_from_offset():
+    """settle_from_offset(controller, robot, omega, offset): `controller`'s scenario
+    holding its start pose for 1 s from rest `offset` (rad per joint) away, with
+    critical gains kp = w^2, kd = 2 w."""
+    return _settle_from_offset
+
+
+def _critically_damped(e0, omega: float, t: np.ndarray) -> np.ndarray:
     t = np.asarray(t)[:, None]
     return np.asarray(e0) * (1 + omega * t) * np.exp(-omega * t)
 
 
-def sequential_ik(task, x_r, q_start):
-    """The reference IK of a path: `solve_ik` of each pose from the previous
-    solution (NaN where there is none)."""
+@pytest.fixture(name="critically_damped", scope="session")
+def _critically_damped_fixture():
+    """critically_damped(e0, omega, t): e0 (1 + w t) exp(-w t), the solution of
+    e'' + 2 w e' + w^2 e = 0 from rest at e0, at the times `t` (one row per time)."""
+    return _critically_damped
+
+
+def _sequential_ik(task, x_r, q_start):
     out, q = np.full((len(x_r), q_start.size), np.nan), q_start
     for k, target in enumerate(x_r):
         try:
@@ -65,3 +83,16 @@ def sequential_ik(task, x_r, q_start):
         except ValueError:
             pass
     return out
+
+
+# Plain names that tests/test_redundancy.py and tests/test_robot_file.py still
+# import (`from conftest import ...`); the fixtures of the same names are the way in.
+controller_model = _controller_model
+critically_damped = _critically_damped
+
+
+@pytest.fixture(scope="session")
+def sequential_ik():
+    """sequential_ik(task, x_r, q_start): `solve_ik` of each pose of a path from the
+    previous solution (NaN where there is none), the reference of the batch IK."""
+    return _sequential_ik

@@ -1,10 +1,10 @@
-"""Contracts over the registry of every controller: ports, sizes, determinism, caching."""
+"""Contracts over the registry of every controller: ports, sizes, determinism (asserted
+here, once for the package), caching."""
 
 import dataclasses
 
 import numpy as np
 import pytest
-from conftest import controller_model
 
 from drake_control import (
     ROBOTS,
@@ -73,11 +73,17 @@ NEAR = WallConfig(offset=-0.024)
 """The wall 1 mm before the tool's start: contact at about 0.2 s."""
 
 
-def _moving_run(name, robot, **kwargs):
+NOISE = dict(sensor_noise=0.2, seed=7)
+"""A noisy wrist sensor with its seed: determinism includes the seeded noise."""
+
+
+def _moving_run(controller_model, name, robot, noisy=False, **kwargs):
     """A run in which the arm moves from its first step and, in force scenarios,
-    presses the wall (asserted); short, because a run without caching is slow."""
+    presses the wall (asserted), its sensor `noisy` if asked; short, because a run
+    without caching is slow."""
     family = SCENARIOS[name].family
-    config = load_scenario(name, robot=robot, duration=MOVING[family])
+    noise = NOISE if noisy and family == "force" else {}
+    config = load_scenario(name, robot=robot, duration=MOVING[family], **noise)
     if family == "force":
         config = dataclasses.replace(config, wall=NEAR)
     else:
@@ -94,8 +100,11 @@ def _moving_run(name, robot, **kwargs):
 
 
 @pytest.mark.parametrize("name, robot", CASES)
-def test_two_runs_are_identical(name, robot):
-    _assert_identical(_moving_run(name, robot), _moving_run(name, robot))
+def test_two_runs_are_identical(name, robot, controller_model):
+    """The same config (and seed) gives bitwise the same run: every scenario, the
+    force scenarios with a noisy sensor."""
+    first = _moving_run(controller_model, name, robot, noisy=True)
+    _assert_identical(first, _moving_run(controller_model, name, robot, noisy=True))
 
 
 @pytest.mark.parametrize(
@@ -111,8 +120,9 @@ def test_two_runs_are_identical(name, robot):
         if SCENARIOS[case[0]].family != "force" or case == ("force-parallel", "arm6")
     ],
 )
-def test_caching_disabled_gives_the_same_result(name, robot):
-    _assert_identical(_moving_run(name, robot), _moving_run(name, robot, disable_caching=True))
+def test_caching_disabled_gives_the_same_result(name, robot, controller_model):
+    uncached = _moving_run(controller_model, name, robot, disable_caching=True)
+    _assert_identical(_moving_run(controller_model, name, robot), uncached)
 
 
 @pytest.mark.parametrize("name, robot", CASES)

@@ -4,7 +4,6 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import controller_model, critically_damped, settle_from_offset
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.controllers import InverseDynamicsController
 
@@ -56,7 +55,7 @@ def _gravity_by_jacobians(model, q):
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_inverse_dynamics_equals_drake_inverse_dynamics_controller(robot, seed):
+def test_inverse_dynamics_equals_drake_inverse_dynamics_controller(robot, seed, controller_model):
     model = controller_model(robot)
     n = model.num_positions()
     kp, kd = np.linspace(40, 120, n), np.linspace(5, 25, n)
@@ -72,7 +71,7 @@ def test_inverse_dynamics_equals_drake_inverse_dynamics_controller(robot, seed):
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_pd_gravity_equals_its_formula(robot, seed):
+def test_pd_gravity_equals_its_formula(robot, seed, controller_model):
     model = controller_model(robot)
     n = model.num_positions()
     kp, kd = np.linspace(40, 120, n), np.linspace(5, 25, n)
@@ -84,7 +83,7 @@ def test_pd_gravity_equals_its_formula(robot, seed):
 
 
 @pytest.mark.parametrize("use_reference_velocity", [False, True])
-def test_pd_equals_its_formula(robot, use_reference_velocity):
+def test_pd_equals_its_formula(robot, use_reference_velocity, controller_model):
     model = controller_model(robot)
     n = model.num_positions()
     kp, kd = np.linspace(40, 120, n), 7.0
@@ -100,7 +99,7 @@ def _offset_away_from_wall(robot):
     return {"arm6": [0.05, -0.05, -0.05, 0.05, 0.05, 0.05], "planar2": [0.05, -0.05]}[robot]
 
 
-def test_inverse_dynamics_error_follows_7_19(robot):
+def test_inverse_dynamics_error_follows_7_19(robot, settle_from_offset, critically_damped):
     """With a perfect model, e'' + Kd e' + Kp e = 0: from e(0) = e0, e'(0) = 0 and
     critical damping (Kp = w^2, Kd = 2 w), e(t) = e0 (1 + w t) exp(-w t)."""
     omega, offset = 12.0, _offset_away_from_wall(robot)
@@ -125,8 +124,9 @@ def test_pd_at_rest_balances_gravity_with_a_steady_error_7_2(robot):
     kp, model = scenario.controller.kp, scenario.controller_model
     q, error = result.q[-1], result.q_desired[-1] - result.q[-1]
     gravity = _gravity_by_jacobians(model, q)
-    assert np.abs(result.v[-1]).max() < 1e-3, "the arm is at rest"
-    np.testing.assert_allclose(kp * error, gravity, atol=0.01 * np.abs(gravity).max())
+    assert np.abs(result.v[-1]).max() < 1e-7, "the arm is at rest"  # measured 2e-9 rad/s
+    # At rest the balance is exact but for the last settling (measured 3e-8 N m).
+    np.testing.assert_allclose(kp * error, gravity, atol=1e-7 * np.abs(gravity).max())
     assert np.abs(error).max() > 0.02, f"PD leaves a steady error, got {np.abs(error).max()}"
 
 
@@ -135,7 +135,8 @@ def test_gravity_compensation_removes_the_steady_error_7_7(robot):
     _, compensated = _settle("joint-pd-gravity", robot)
     pd_error = np.abs(pd.q_desired[-1] - pd.q[-1]).max()
     error = np.abs(compensated.q_desired[-1] - compensated.q[-1]).max()
-    assert error < 1e-4, f"7.7 steady error {error:.2e} rad"
+    # Measured 0.0: the law's fixed point is the reference itself; the bound is rounding.
+    assert error < 1e-9, f"7.7 steady error {error:.2e} rad"
     assert error < pd_error / 100, f"7.7 {error:.2e} vs 7.2 {pd_error:.2e} rad"
 
 
@@ -197,7 +198,7 @@ def test_tracking_error_ranks_pd_then_gravity_then_inverse_dynamics(robot, track
     "kp, kd, name",
     [([1.0, 2.0, 3.0], 1.0, "kp"), (1.0, -1.0, "kd"), (np.nan, 1.0, "kp"), (1.0, np.inf, "kd")],
 )
-def test_bad_gains_name_the_argument(kp, kd, name):
+def test_bad_gains_name_the_argument(kp, kd, name, controller_model):
     model = controller_model("arm6")
     for make in (
         lambda: JointPdController(model, kp, kd),
@@ -208,7 +209,7 @@ def test_bad_gains_name_the_argument(kp, kd, name):
             make()
 
 
-def test_non_finite_input_is_an_error_naming_system_and_port():
+def test_non_finite_input_is_an_error_naming_system_and_port(controller_model):
     model = controller_model("planar2")
     controller = JointInverseDynamicsController(model, 100.0, 20.0)
     controller.set_name("my_controller")
@@ -219,7 +220,7 @@ def test_non_finite_input_is_an_error_naming_system_and_port():
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf])
-def test_an_unused_non_finite_reference_velocity_is_still_an_error(bad):
+def test_an_unused_non_finite_reference_velocity_is_still_an_error(bad, controller_model):
     """7.2 and 7.7 do not use v_r, yet a non-finite v_r is refused naming the port."""
     model = controller_model("planar2")
     x_r = np.array([0.1, 0.2, 0.0, bad])

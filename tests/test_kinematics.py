@@ -10,7 +10,6 @@ import functools
 
 import numpy as np
 import pytest
-from conftest import sequential_ik
 from pydrake.math import RotationMatrix
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
@@ -272,7 +271,7 @@ def test_damped_inverse_is_continuous_at_the_threshold():
     threshold = 0.1
     below = damped_inverse(U @ np.diag([1.0, 0.5, threshold * (1 - 1e-9)]) @ V.T, threshold, 0.1)
     above = damped_inverse(U @ np.diag([1.0, 0.5, threshold * (1 + 1e-9)]) @ V.T, threshold, 0.1)
-    np.testing.assert_allclose(below, above, rtol=1e-6)
+    np.testing.assert_allclose(below, above, rtol=1e-8)
 
 
 # -- TaskSpace: pose ----------------------------------------------------------
@@ -301,7 +300,7 @@ def test_damped_solve_equals_damped_inverse_times_b(name, J):
 def test_damped_solve_of_a_tall_jacobian_is_least_squares():
     J = np.array([[1.0, 0.2], [0.3, 1.0], [0.5, -0.4]])
     b = np.array([1.0, 2.0, 3.0])
-    np.testing.assert_allclose(damped_inverse(J, 0.01, 0.1) @ b, np.linalg.pinv(J) @ b)
+    np.testing.assert_allclose(damped_inverse(J, 0.01, 0.1) @ b, np.linalg.pinv(J) @ b, rtol=1e-12)
     np.testing.assert_allclose(damped_solve(J, b, 0.01, 0.1), np.linalg.pinv(J) @ b, rtol=1e-9)
 
 
@@ -380,7 +379,7 @@ def test_jacobian_equals_finite_differences_of_pose(robot, axes):
                 axes, pose_at(robot, axes, q + dq), pose_at(robot, axes, q - dq)
             ) / (2 * h)
         scale = max(1.0, np.abs(J).max())
-        np.testing.assert_allclose(J, J_fd, rtol=1e-6, atol=1e-6 * scale)
+        np.testing.assert_allclose(J, J_fd, rtol=1e-8, atol=1e-8 * scale)  # measured 3e-10
 
 
 @pytest.mark.parametrize("robot, axes", CASES, ids=CASE_IDS)
@@ -398,7 +397,7 @@ def test_velocity_is_J_v_and_the_pose_rate(robot, axes):
         xdot_fd = pose_difference(
             axes, pose_at(robot, axes, q + h * v), pose_at(robot, axes, q - h * v)
         ) / (2 * h)
-        np.testing.assert_allclose(xdot, xdot_fd, rtol=1e-6, atol=1e-6 * np.abs(xdot).max())
+        np.testing.assert_allclose(xdot, xdot_fd, rtol=1e-8, atol=1e-8 * np.abs(xdot).max())
 
 
 @pytest.mark.parametrize("robot, axes", CASES, ids=CASE_IDS)
@@ -417,7 +416,7 @@ def test_bias_acceleration_equals_time_derivative_of_J_v(robot, axes):
             jacobian_at(robot, axes, q0 + h * v) @ v - jacobian_at(robot, axes, q0 - h * v) @ v
         ) / (2 * h)
         scale = max(1.0, np.abs(a_fd).max())
-        np.testing.assert_allclose(a, a_fd, rtol=1e-5, atol=1e-5 * scale)
+        np.testing.assert_allclose(a, a_fd, rtol=1e-7, atol=1e-7 * scale)  # measured 1e-8
         # Independently of J: the second difference of the pose itself.
         h = 1e-4
         x0 = pose_at(robot, axes, q0)
@@ -425,7 +424,7 @@ def test_bias_acceleration_equals_time_derivative_of_J_v(robot, axes):
             pose_difference(axes, pose_at(robot, axes, q0 + h * v), x0)
             + pose_difference(axes, pose_at(robot, axes, q0 - h * v), x0)
         ) / h**2
-        np.testing.assert_allclose(a, a_fd2, rtol=1e-4, atol=1e-4 * scale)
+        np.testing.assert_allclose(a, a_fd2, rtol=1e-5, atol=1e-5 * scale)  # measured 6e-7
 
 
 def test_bias_acceleration_is_zero_at_rest():
@@ -536,7 +535,7 @@ def test_pose_error_follows_the_axes():
     np.testing.assert_allclose(e, [7.0, -0.02, -4.0], atol=1e-12)
     # The planar arm has no angle axis: nothing is wrapped.
     e = task("planar2", ("x", "z")).pose_error([7.0, -7.0], [0.0, 0.0])
-    np.testing.assert_allclose(e, [7.0, -7.0], atol=0)
+    np.testing.assert_allclose(e, [7.0, -7.0], rtol=0, atol=0)
 
 
 def test_pose_error_of_stacked_poses():
@@ -548,7 +547,7 @@ def test_pose_error_of_stacked_poses():
     assert e.shape == (4, 6)
     for i in range(4):
         np.testing.assert_allclose(e[i], ts.pose_error(x_r[i], x[i]), atol=0)
-    np.testing.assert_allclose(e[:, :3], x_r[:, :3] - x[:, :3], atol=0)
+    np.testing.assert_allclose(e[:, :3], x_r[:, :3] - x[:, :3], rtol=0, atol=0)
     np.testing.assert_allclose(e[:, 3:], wrap(x_r[:, 3:] - x[:, 3:]), atol=1e-12)
 
 
@@ -570,7 +569,7 @@ def test_solve_ik_round_trip(robot, axes):
         x_ik = pose_at(robot, axes, q_ik)
         np.testing.assert_allclose(pose_difference(axes, x_ik, x_r), 0.0, atol=1e-8)
         # From a guess this close, Newton stays on the same branch.
-        np.testing.assert_allclose(q_ik, q, atol=1e-6)
+        np.testing.assert_allclose(q_ik, q, atol=1e-10)  # measured 8e-13
 
 
 @pytest.mark.parametrize("robot, axes", MAIN_CASES, ids=MAIN_IDS)
@@ -687,7 +686,7 @@ def smooth_joint_path(robot, samples=1500):
 
 
 @pytest.mark.parametrize("robot, axes", MAIN_CASES, ids=MAIN_IDS)
-def test_track_ik_equals_the_sequential_solver(robot, axes):
+def test_track_ik_equals_the_sequential_solver(robot, axes, sequential_ik):
     ts = task(robot, axes)
     q_path = smooth_joint_path(robot)
     x_r = ts.poses(q_path)
@@ -723,7 +722,7 @@ def test_track_ik_of_no_samples_and_of_malformed_poses():
         ts.track_ik(np.zeros((3, 3)), np.zeros(2))
 
 
-def test_track_ik_of_a_redundant_task_follows_minimum_norm_steps():
+def test_track_ik_of_a_redundant_task_follows_minimum_norm_steps(sequential_ik):
     # Not unique: each pose from the previous solution, as the sequential solver.
     ts = task("arm6", ("x", "y", "z"))
     q_path = smooth_joint_path("arm6", samples=300)

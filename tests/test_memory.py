@@ -1,10 +1,16 @@
-"""A dropped scenario is freed: no reference cycle through our systems' callbacks.
+"""Memory: a dropped scenario is freed (no reference cycle through our systems'
+callbacks), and a built scenario simulated again and again makes no system
+and keeps almost nothing (the reuse path of docs/design-facts.md, "Memory").
 
-Deterministic (weak references after gc.collect(), no memory measurement);
-the growth in bytes is measured by benchmarks/bench_memory.py.
+pydrake 1.51 on Python 3.11 frees no Python LeafSystem that has a port, so
+there the freeing tests skip and the reuse path is what the docs tell users
+to take; it is checked on every Python. The freeing tests are deterministic
+(weak references after gc.collect()); the growth in RSS is measured by
+benchmarks/bench_memory.py.
 """
 
 import gc
+import tracemalloc
 import weakref
 
 import pytest
@@ -35,9 +41,10 @@ def _pydrake_frees_python_systems() -> bool:
     return system() is None
 
 
-pytestmark = pytest.mark.skipif(
+frees_python_systems = pytest.mark.skipif(
     not _pydrake_frees_python_systems(),
-    reason="this pydrake frees no Python LeafSystem with a port on this Python (upstream limit)",
+    reason="this pydrake frees no Python LeafSystem with a port on this Python (upstream "
+    "limit): test_a_built_scenario_is_reused_without_growth checks the documented path",
 )
 
 
@@ -56,6 +63,7 @@ EVERY_OPTION = dict(control_period=2e-3, sensor_noise=0.1, sensor_tare_time=0.0)
 """Overrides that put every LeafSystem of the scenarios into force-parallel."""
 
 
+@frees_python_systems
 @pytest.mark.parametrize(
     ("name", "overrides"),
     [
@@ -79,6 +87,7 @@ def test_a_simulated_scenario_is_freed(name, overrides):
     assert [kind for kind, ref in refs.items() if ref() is not None] == []
 
 
+@frees_python_systems
 def test_the_contact_force_monitor_is_freed():
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(time_step=1e-3), builder)
@@ -93,3 +102,38 @@ def test_the_contact_force_monitor_is_freed():
     del builder, plant, scene_graph, monitor, diagram
     gc.collect()
     assert ref() is None
+
+
+REUSE_RUNS = 10
+REUSE_HEAP_PER_RUN = 2048
+"""[bytes] of Python heap a run of a built scenario may keep: measured 350-740
+(tracemalloc, drake 1.51.1, Python 3.11), against about 2.8 MB per build."""
+
+
+def _live_python_systems() -> int:
+    gc.collect()
+    return sum(1 for thing in gc.get_objects() if isinstance(thing, LeafSystem))
+
+
+@pytest.mark.parametrize(
+    ("name", "overrides"), [("force-parallel", EVERY_OPTION), ("joint-inverse-dynamics", {})]
+)
+def test_a_built_scenario_is_reused_without_growth(name, overrides):
+    """Build once, simulate many times (new contexts each run): no Python system is
+    made by a run, and the Python heap grows by under 2 KiB a run."""
+    scenario = build_scenario(load_scenario(name, duration=0.01, **overrides))
+    simulate(scenario)
+    simulate(scenario)  # caches filled
+    systems = _live_python_systems()
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        for _ in range(REUSE_RUNS):
+            result = simulate(scenario)
+        del result
+        gc.collect()
+        growth = (tracemalloc.get_traced_memory()[0] - before) / REUSE_RUNS
+    finally:
+        tracemalloc.stop()
+    assert _live_python_systems() == systems, "a run made Python systems"
+    assert growth < REUSE_HEAP_PER_RUN, f"{growth:.0f} bytes per run"

@@ -93,8 +93,9 @@ def test_model_parses_finalizes_and_falls_freely(file_name):
     # Symplectic Euler over n steps: z drop g dt^2 n (n + 1) / 2.
     n = round(1.0 / TIME_STEP)
     expected_drop = GRAVITY * TIME_STEP**2 * n * (n + 1) / 2
-    assert p0[2] - p1[2] == pytest.approx(expected_drop, rel=2e-3)
-    np.testing.assert_allclose(p1[:2], p0[:2], atol=1e-3)
+    # Exact but for rounding (measured 6e-15 relative, 2e-17 m sideways).
+    assert p0[2] - p1[2] == pytest.approx(expected_drop, rel=1e-12)
+    np.testing.assert_allclose(p1[:2], p0[:2], rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
@@ -285,7 +286,7 @@ def test_wall_face_is_at_distance_plus_offset(distance, offset):
     np.testing.assert_allclose(X_WG.rotation().matrix(), np.eye(3), atol=1e-12)
     face_x = X_WG.translation()[0] - box.width() / 2
     assert face_x == pytest.approx(distance + offset, abs=1e-12)
-    assert wall.surface_x == pytest.approx(distance + offset, abs=1e-15)
+    assert wall.surface_x == pytest.approx(face_x, abs=1e-12), "the config's face is the built one"
     # A point probe: signed distance to the wall is + in front, - behind the face.
     for dx in (0.1, 0.02, -0.02):
         p = np.array([distance + offset - dx, 0.1, 0.6])
@@ -327,7 +328,7 @@ def test_wall_config_defaults_are_valid():
     wall = WallConfig()
     assert wall.hydroelastic_modulus > 0 and wall.dissipation >= 0
     assert wall.distance is None and wall.nominal_x == 0.6, "None: the default face"
-    assert wall.surface_x == wall.nominal_x + wall.offset
+    assert wall.surface_x == 0.6, "the face 0.6 m in front of the robot"
 
 
 # -- The controller model -----------------------------------------------------

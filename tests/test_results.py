@@ -3,7 +3,6 @@ x_desired, checked against Drake's forward kinematics and the sequential solver.
 
 import numpy as np
 import pytest
-from conftest import sequential_ik
 
 from drake_control import ROBOTS, TaskSpace, make_controller_model
 
@@ -17,7 +16,7 @@ RUNS = [
 
 @pytest.mark.parametrize("robot", ROBOTS)
 @pytest.mark.parametrize("name, reference", RUNS, ids=[f"{n}-{r}" for n, r in RUNS])
-def test_q_desired_is_the_ik_of_x_desired(scenario_run, name, reference, robot):
+def test_q_desired_is_the_ik_of_x_desired(scenario_run, sequential_ik, name, reference, robot):
     result = scenario_run(name, robot, reference=reference, duration=1.5)
     task = TaskSpace(make_controller_model(robot), "tool_tip", result.axes)
     # Drake's forward kinematics of q_desired reproduces x_desired at every sample.

@@ -1,13 +1,13 @@
 """Robustness: model error, effort limits, control rate, sensor imperfections,
-singularities, divergence, bad input, determinism."""
+singularities, divergence, bad input. (Determinism: tests/test_contracts.py.)"""
 
 import numpy as np
 import pytest
-from conftest import controller_model
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from drake_control import (
+    ROBOTS,
     AngleSingularityError,
     InverseJacobianController,
     JointInverseDynamicsController,
@@ -63,14 +63,17 @@ def test_inverse_dynamics_needs_its_pd_terms_under_model_error(robot, payload_ru
     "overrides", [dict(model_payload_mass=2.0), dict(model_mass_scale=0.8)], ids=str
 )
 def test_inverse_dynamics_stays_stable_with_other_model_errors(overrides):
+    """The error grows with the model's error (exact: 0.0008 rad at most), but stays
+    of the order the PD terms allow (measured 0.094 rad with the believed payload,
+    0.024 rad with the masses at 0.8) and the arm comes to rest (0.004 rad/s)."""
     result = simulate(load_scenario("joint-inverse-dynamics", **overrides))
     exact = simulate(load_scenario("joint-inverse-dynamics"))
-    assert result.metrics["rms_joint_error_rad"] > exact.metrics["rms_joint_error_rad"]
-    assert result.metrics["max_joint_error_rad"] < 0.5
-    assert np.abs(result.v[-1]).max() < 0.05
+    assert result.metrics["rms_joint_error_rad"] > 10 * exact.metrics["rms_joint_error_rad"]
+    assert result.metrics["max_joint_error_rad"] < 0.15
+    assert np.abs(result.v[-1]).max() < 0.01
 
 
-def test_applied_torques_never_exceed_the_effort_limits():
+def test_applied_torques_never_exceed_the_effort_limits(controller_model):
     # Stiff gains and a large initial error saturate the motors.
     offset = [0.6, -0.5, 0.6, 0.5, 0.5, 0.5]
     config = load_scenario(
@@ -130,11 +133,14 @@ def _lag(result):
 
 
 def test_sensor_delay_is_configurable():
+    """The sensor reports the previous step's force (one step behind the contact it
+    measures), and `delay_steps` more; the loop still holds 10 N (measured 9.995 N).
+    The step-by-step timing of every option: tests/test_sensor_timing.py."""
     base = dict(robot="planar2", duration=2.5)  # in contact from 1.1 s
     plain = simulate(load_scenario("force-direct", **base))
     delayed = simulate(load_scenario("force-direct", sensor_delay_steps=3, **base))
-    assert _lag(delayed) - _lag(plain) == 3
-    assert abs(delayed.metrics["steady_contact_force_N"] - 10.0) < 0.2
+    assert (_lag(plain), _lag(delayed)) == (1, 4)
+    assert abs(delayed.metrics["steady_contact_force_N"] - 10.0) < 0.05
 
 
 # -- Singularities -----------------------------------------------------------------
@@ -146,7 +152,11 @@ SINGULAR = {
 }
 
 
-def test_singular_pose_gives_finite_bounded_torque(robot):
+def test_singular_pose_gives_finite_bounded_torque(robot, controller_model):
+    """At an exactly singular pose (cond(J) ~ 1e16) the damped inverses give torques
+    of the order of the gains times the error (measured 0.3-32 N m), where a plain
+    J^-1 (cond(J) ~ 1e16 here) would be off by orders of magnitude. The bound,
+    100 N m, tells the two apart."""
     model = controller_model(robot)
     task = TaskSpace(model, axes=ROBOT_SETUPS[robot].axes)
     context = model.CreateDefaultContext()
@@ -169,14 +179,13 @@ def test_singular_pose_gives_finite_bounded_torque(robot):
         for name, value in extra.items():
             getattr(controller, f"get_input_port_{name}")().FixValue(c, value)
         u = controller.get_output_port_actuation().Eval(c)
-        assert np.all(np.isfinite(u)) and np.abs(u).max() < 1e5, (type(controller), u)
+        assert np.all(np.isfinite(u)) and np.abs(u).max() < 100.0, (type(controller), u)
 
 
 # -- Property-based: random states and references to every controller -------------------
 
 
-def _controllers(robot):
-    model = controller_model(robot)
+def _controllers(model, robot):
     task = TaskSpace(model, axes=ROBOT_SETUPS[robot].axes)
     return (
         model,
@@ -195,19 +204,24 @@ def _controllers(robot):
     )
 
 
-CONTROLLERS = {robot: _controllers(robot) for robot in ("arm6", "planar2")}
+@pytest.fixture(scope="session")
+def controllers(controller_model):
+    """Every law on each robot, with its model and task (one set per session)."""
+    return {robot: _controllers(controller_model(robot), robot) for robot in ROBOTS}
+
+
 finite = st.floats(-10.0, 10.0, allow_nan=False)
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
-    robot=st.sampled_from(["arm6", "planar2"]),
+    robot=st.sampled_from(ROBOTS),
     data=st.data(),
     bad=st.sampled_from([None, np.nan, np.inf]),
 )
-def test_random_inputs_give_finite_outputs_or_a_clear_error(robot, data, bad):
-    model, task, controllers = CONTROLLERS[robot]
-    for controller in controllers:
+def test_random_inputs_give_finite_outputs_or_a_clear_error(controllers, robot, data, bad):
+    model, task, laws = controllers[robot]
+    for controller in laws:
         context = controller.CreateDefaultContext()
         ports = [controller.get_input_port(i) for i in range(controller.num_input_ports())]
         values = {
@@ -293,10 +307,3 @@ def test_bad_configs_name_the_field(overrides, match):
     with pytest.raises(ValueError, match=match):
         config = load_scenario("joint-pd", **overrides)
         simulate(config)
-
-
-def test_same_config_and_seed_give_bitwise_identical_results():
-    config = load_scenario("force-direct", robot="planar2", duration=1.0, sensor_noise=0.2, seed=7)
-    a, b = simulate(config), simulate(config)
-    for key, value in a.signals().items():
-        assert np.array_equal(value, b.signals()[key]), key

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from conftest import controller_model, critically_damped, settle_from_offset
 from pydrake.systems.controllers import InverseDynamicsController
 
 from drake_control import (
@@ -21,12 +20,13 @@ from drake_control.references.trajectories import TaskTrajectorySource, task_ref
 from drake_control.robots.setups import ROBOT_SETUPS
 
 
-def _task(robot):
-    return TaskSpace(controller_model(robot), axes=ROBOT_SETUPS[robot].axes)
+@pytest.fixture
+def task_of(controller_model):
+    """task_of(robot): the TaskSpace of `robot`'s task axes on its controller model."""
+    return lambda robot: TaskSpace(controller_model(robot), axes=ROBOT_SETUPS[robot].axes)
 
 
-def _state_near_home(robot, seed):
-    task = _task(robot)
+def _state_near_home(task, robot, seed):
     setup = ROBOT_SETUPS[robot]
     q_home = task.solve_ik(setup.home_pose, setup.ik_guess)
     rng = np.random.default_rng(seed)
@@ -55,8 +55,8 @@ def _actuation(controller, **values):
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_laws_equal_their_formulas(robot, seed):
-    task, q, v, x_r = _state_near_home(robot, seed)
+def test_laws_equal_their_formulas(robot, seed, task_of):
+    task, q, v, x_r = _state_near_home(task_of(robot), robot, seed)
     model = task.model
     context, x, J, _ = _kinematics(task, q, v)
     g = -model.CalcGravityGeneralizedForces(context)
@@ -77,9 +77,11 @@ def test_laws_equal_their_formulas(robot, seed):
 
 
 @pytest.mark.parametrize("use_measured_force", [False, True])
-def test_task_inverse_dynamics_equals_drake_inverse_dynamics_of_its_y(robot, use_measured_force):
+def test_task_inverse_dynamics_equals_drake_inverse_dynamics_of_its_y(
+    robot, use_measured_force, task_of
+):
     """u = B^ y + n^ (+ J^T f), y = J^-1 (x''_r + Kd x~' + Kp x~ - Jdot q') (7.40 corrected)."""
-    task, q, v, x_r = _state_near_home(robot, 11)
+    task, q, v, x_r = _state_near_home(task_of(robot), robot, 11)
     model = task.model
     m, n = task.num_axes, q.size
     rng = np.random.default_rng(5)
@@ -138,20 +140,24 @@ def test_transposed_jacobian_at_rest_balances_gravity_with_a_steady_error(robot)
     assert sag_mm > 1.0, f"a steady error remains: {sag_mm:.2f} mm"
 
 
-def test_inverse_jacobian_at_rest_balances_gravity_with_a_steady_error(robot):
+def test_inverse_jacobian_at_rest_balances_gravity_with_a_steady_error(
+    robot, controller_model, task_of
+):
     """7.27 at rest: Kp J^-1 x~ = g(q).
 
     A joint damping term (kd, not in the chapter), scaled to each joint's
     inertia, only shortens the settling; it vanishes at rest.
     """
     setup = ROBOT_SETUPS[robot]
-    q_home = _task(robot).solve_ik(setup.home_pose, setup.ik_guess)
+    q_home = task_of(robot).solve_ik(setup.home_pose, setup.ik_guess)
     _, kd = joint_gains(controller_model(robot), q_home, 30.0, 0.7)
     scenario, result = _settled("task-inverse-jacobian", robot, kd=list(kd), duration=3.0)
     J, error, g = _static_balance(scenario, result)
-    assert np.abs(result.v[-1]).max() < 5e-3, "at rest"
+    # At rest to 1e-13 rad/s, the balance holds to 7e-13 N m: the bounds leave room
+    # for another drake's settling (the fast suite also runs on Python 3.12).
+    assert np.abs(result.v[-1]).max() < 1e-9, "at rest"
     np.testing.assert_allclose(
-        scenario.controller.kp * np.linalg.solve(J, error), g, atol=0.01 * np.abs(g).max()
+        scenario.controller.kp * np.linalg.solve(J, error), g, atol=1e-10 * np.abs(g).max()
     )
     assert np.linalg.norm(error) > 1e-3
 
@@ -174,8 +180,8 @@ def test_task_pd_gravity_reaches_a_static_pose_without_steady_error(robot):
     )
     target = result.x_desired[-1]
     final_error = task_error = np.abs(result.x[-1] - target)
-    assert final_error[:3].max() < 1e-4, f"steady position error {final_error} m"
-    assert task_error.max() < 2e-3, f"steady pose error {task_error}"
+    assert final_error[:3].max() < 1e-6, f"steady position error {final_error} m"  # 2e-8
+    assert task_error.max() < 1e-6, f"steady pose error {task_error}"  # measured 9e-8
     start = result.x_desired[0]
     step = target - start
     positions = [i for i, a in enumerate(result.axes) if a in "xyz"]
@@ -193,7 +199,9 @@ def test_task_inverse_dynamics_tracks_with_sub_millimetre_error(robot, reference
         assert result.metrics["max_orientation_error_deg"] < 0.1
 
 
-def test_task_inverse_dynamics_error_follows_its_linear_dynamics(robot):
+def test_task_inverse_dynamics_error_follows_its_linear_dynamics(
+    robot, settle_from_offset, critically_damped
+):
     """x~'' + Kd x~' + Kp x~ = 0; from rest with critical gains, x~(t) = x~0 (1 + w t) e^(-w t)."""
     omega = 15.0
     offset = {"arm6": [0.03, -0.03, -0.03, 0.03, 0.03, 0.03], "planar2": [0.03, -0.03]}[robot]
@@ -208,8 +216,8 @@ def test_task_inverse_dynamics_error_follows_its_linear_dynamics(robot):
 # -- Bad input ----------------------------------------------------------------
 
 
-def test_bad_task_gains_name_the_argument():
-    task = _task("arm6")
+def test_bad_task_gains_name_the_argument(controller_model, task_of):
+    task = task_of("arm6")
     with pytest.raises(ValueError, match="^kp must be a scalar or 6 numbers"):
         TransposedJacobianController(task, [1.0, 2.0])
     with pytest.raises(ValueError, match="^kd must be >= 0"):
@@ -220,8 +228,8 @@ def test_bad_task_gains_name_the_argument():
         TaskInverseDynamicsController(controller_model("arm6"), 1.0, 1.0)
 
 
-def test_reference_at_the_angle_singularity_is_an_error_that_names_it():
-    task, q, v, x_r = _state_near_home("arm6", 0)
+def test_reference_at_the_angle_singularity_is_an_error_that_names_it(task_of):
+    task, q, v, x_r = _state_near_home(task_of("arm6"), "arm6", 0)
     x_r[4] = np.pi / 2
     controller = TaskPdGravityController(task, 10.0, 1.0)
     controller.set_name("pd")
@@ -229,8 +237,8 @@ def test_reference_at_the_angle_singularity_is_an_error_that_names_it():
         _actuation(controller, estimated_state=np.concatenate([q, v]), desired_pose=x_r)
 
 
-def test_measured_force_port_only_with_force_linearization():
-    task = _task("planar2")
+def test_measured_force_port_only_with_force_linearization(task_of):
+    task = task_of("planar2")
     with pytest.raises(RuntimeError, match="use_measured_force=True"):
         TaskInverseDynamicsController(task, 1.0, 1.0).get_input_port_measured_force()
 
