@@ -1,5 +1,8 @@
-"""Parameter sweeps on Dask: designs refused before they run, rows equal to serial runs, faults."""
+"""Parameter sweeps on Dask: designs refused before they run, the results file,
+rows equal to serial runs, lost and restarted workers."""
 
+import dataclasses
+import math
 import os
 import signal
 import time
@@ -8,8 +11,11 @@ import numpy as np
 import pytest
 
 from drake_control import InputError, load_scenario, simulate
-from drake_control.analysis.sweep import Vary, design, parse_vary, sweep
+from drake_control.analysis.designs import Design, Draw
+from drake_control.analysis.rows import HEADER, ResultsFile, columns, read_design, read_rows
+from drake_control.analysis.sweep import Vary, design, parse_vary, run, sweep
 from drake_control.cli import main
+from drake_control.scenarios.keys import with_settings
 
 TIMING = {"wall_time_s", "real_time_factor", "point_wall_time_s"}
 """Row entries that measure the machine, not the run."""
@@ -21,6 +27,158 @@ def test_vary_specs_give_lists_and_ranges():
     assert parse_vary("wall.offset=-0.01:0.02:4").values == pytest.approx((-0.01, 0.0, 0.01, 0.02))
     with pytest.raises(InputError, match="KEY=V1,V2"):
         parse_vary("force_reference")
+    assert parse_vary("wall.offset=uniform(-0.01, 0.02)") == Draw(
+        "wall.offset", "uniform", -0.01, 0.02
+    )
+    assert parse_vary("wall.hydroelastic_modulus=loguniform(3e5,9e7)").high == 9e7
+
+
+@pytest.mark.parametrize(
+    "spec, match",
+    [
+        ("wall.offset=gauss(0,1)", "unknown distribution 'gauss'; valid: uniform, loguniform"),
+        ("wall.offset=uniform(1,a)", "needs two numbers"),
+        ("wall.offset=uniform(0.02,0.01)", "needs finite LO < HI"),
+        ("wall.hydroelastic_modulus=loguniform(0,1e6)", "needs LO > 0"),
+    ],
+)
+def test_bad_draws_are_refused(spec, match):
+    with pytest.raises(InputError, match=match):
+        parse_vary(spec)
+
+
+def test_a_designs_configs_equal_the_parsers_of_each_combination():
+    """The points are assembled from each value read alone (with_settings on
+    the base), then with_values: every config equals with_settings of its
+    whole combination, for floats, lists, names, sections and aliases."""
+    base = load_scenario("force-direct", robot="planar2")
+    varies = [
+        parse_vary("force_reference=5,10"),
+        parse_vary("kp=[100,50],[200,100]"),
+        parse_vary("controller=force-direct,force-parallel"),
+        parse_vary("natural_frequency=10,20"),  # an alias
+        parse_vary("wall={offset: 0.01, friction: 0.5},{offset: 0.0}"),  # a section, merged
+    ]
+    points = design(base, varies)
+    assert len(points) == 32
+    for point in points:
+        given = {v.key: value for v, value in zip(varies, _given(varies, point), strict=True)}
+        assert point.config == with_settings(base, given), given
+
+
+def _given(varies, point):
+    """The values of `varies` that made `point` (its values as the parser wrote them)."""
+    out = []
+    for vary in varies:
+        if vary.key == "wall":
+            offset = point.values["wall"].offset
+            out.append(next(v for v in vary.values if v["offset"] == offset))
+        else:
+            out.append(point.values[vary.key])
+    return out
+
+
+def test_values_valid_only_together_are_read_as_a_combination():
+    """control_period must be >= time_step: 5e-4 alone on the base's 1 ms plant
+    is refused, with time_step 5e-4 in the same point it is not."""
+    base = load_scenario("force-direct", robot="planar2")
+    varies = [parse_vary("time_step=0.0005"), parse_vary("control_period=0.0005,0.002")]
+    points = design(base, varies)
+    assert [p.config.control_period for p in points] == [0.0005, 0.002]
+    assert all(p.config.time_step == 0.0005 for p in points)
+    with pytest.raises(InputError, match="control_period .* must be >= time_step"):
+        design(base, [parse_vary("control_period=0.0005")])
+
+
+def _fake_rows(study):
+    """Rows as a sweep returns them, with awkward floats (repr needs 17 digits)."""
+    rows = []
+    for index, point in enumerate(study.points):
+        row = {"point": index, **point.values, "status": "ok", "point_wall_time_s": 0.1 * index}
+        row.update(steady_contact_force_N=1 / 3 + index, force_ripple_std_N=math.nan)
+        if index == 1:
+            row = {
+                **{k: row[k] for k in ("point", *point.values)},
+                "status": "diverged: at t = 1 s",
+            }
+            row["point_wall_time_s"] = 0.5
+        rows.append(row)
+    return rows
+
+
+def test_the_results_file_reads_back_every_row_bit_for_bit(tmp_path):
+    base = load_scenario("force-direct", robot="planar2", duration=0.2)
+    study = Design(base, (parse_vary("force_reference=5,10,15"),), seeds=2)
+    rows = _fake_rows(study)
+    path = tmp_path / "rows.csv"
+    results = ResultsFile(path, study)
+    for row in reversed(rows):  # in the order they finish
+        results.append(row)
+    results.close()
+    lines = path.read_text().splitlines()
+    assert lines[0].startswith(HEADER) and lines[1] == ",".join(columns(study))
+    assert [line.split(",")[0] for line in lines[2:]] == ["0", "1", "2", "3", "4", "5"], "sorted"
+    again = read_rows(path)
+    assert len(again) == 6
+    for row, back in zip(rows, again, strict=True):
+        assert set(row) == set(back)
+        for key, value in row.items():
+            assert value == back[key] or (math.isnan(value) and math.isnan(back[key])), key
+            assert type(value) is type(back[key]), key
+    assert read_design(path) == study
+
+
+def test_resume_reads_the_finished_rows_and_drops_a_cut_line(tmp_path):
+    base = load_scenario("force-direct", robot="planar2", duration=0.2)
+    study = Design(base, (parse_vary("force_reference=5,10,15"),))
+    path = tmp_path / "rows.csv"
+    results = ResultsFile(path, study)
+    results.append(_fake_rows(study)[2])
+    results._stream.write("1,10.0,ok,0.1")  # a line cut short by a killed client
+    results.close()
+    resumed = ResultsFile(path, study, resume=True)
+    assert list(resumed.finished) == [2] and resumed.count == 1
+    resumed.append(_fake_rows(study)[0])
+    resumed.close()
+    assert [row["point"] for row in read_rows(path)] == [0, 2]
+    assert "1,10.0" not in path.read_text()
+
+
+@pytest.mark.parametrize(
+    "change, named",
+    [
+        ({"varies": (parse_vary("force_reference=5,10"),)}, "--vary force_reference: 3 values"),
+        ({"varies": (parse_vary("force_reference=5,10,20"),)}, "value 3 is 15 there, 20 here"),
+        ({"varies": (parse_vary("wall.offset=0,1"),)}, "it varies force_reference; this sweep"),
+        ({"seeds": 2}, "--seeds 1 there, 2 here"),
+        ({"base": "duration"}, "the base config's duration is 0.2 there, 0.3 here"),
+    ],
+)
+def test_resume_refuses_another_design_naming_the_difference(tmp_path, change, named):
+    base = load_scenario("force-direct", robot="planar2", duration=0.2)
+    study = Design(base, (parse_vary("force_reference=5,10,15"),))
+    path = tmp_path / "rows.csv"
+    ResultsFile(path, study).close()
+    if change.get("base"):
+        other = dataclasses.replace(study, base=dataclasses.replace(base, duration=0.3))
+    else:
+        other = dataclasses.replace(study, **change)
+    with pytest.raises(InputError, match="the file holds another design: ") as error:
+        ResultsFile(path, other, resume=True)
+    assert named in str(error.value) and "\n" not in str(error.value)
+
+
+def test_the_cli_refuses_resuming_another_design_before_any_cluster(tmp_path, capsys):
+    path = tmp_path / "rows.csv"
+    base = ["sweep", "force-direct", "--robot", "planar2", "--duration", "0.2"]
+    study = Design(
+        load_scenario("force-direct", robot="planar2", duration=0.2),
+        (parse_vary("force_reference=5,10"),),
+    )
+    ResultsFile(path, study).close()
+    assert main([*base, "--vary", "force_reference=5,20", "--resume", str(path)]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.endswith("another design: --vary force_reference: value 2 is 10 there, 20 here")
 
 
 def test_a_design_is_the_validated_product_of_the_values_times_the_seeds():
@@ -85,29 +243,29 @@ def test_rows_equal_serial_runs_and_a_diverging_point_is_a_row():
 
 
 @pytest.mark.slow
-def test_a_killed_worker_has_its_points_rerun_and_the_sweep_completes():
+def test_a_killed_worker_has_its_points_rerun_and_is_counted():
     from distributed import Client, LocalCluster
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True) as cluster:
         with Client(cluster) as client:
             pids = list(client.run(os.getpid).values())
-        killed = []
+        killed, seen = [], []
 
-        def kill_one(done, total, failed, left):
+        def kill_one(progress):
+            seen.append(progress)
             if not killed:
                 os.kill(pids[0], signal.SIGKILL)
                 killed.append(pids[0])
 
         base = load_scenario("force-direct", robot="planar2", duration=0.4)
-        rows = sweep(
-            base,
-            [parse_vary("force_reference=4:10:6")],
-            scheduler=cluster.scheduler_address,
-            progress=kill_one,
-        )
+        study = Design(base, (parse_vary("force_reference=4:10:8"),))
+        outcome = run(study, scheduler=cluster.scheduler_address, progress=kill_one)
     assert killed, "a worker was killed mid-sweep"
-    assert len(rows) == 6 and all(row["status"] == "ok" for row in rows)
-    assert [row["force_reference"] for row in rows] == pytest.approx(np.linspace(4, 10, 6))
+    rows = outcome.rows
+    assert len(rows) == 8 and all(row["status"] == "ok" for row in rows)
+    assert [row["force_reference"] for row in rows] == pytest.approx(np.linspace(4, 10, 8))
+    assert outcome.lost_workers == 1, "the SIGKILLed worker, counted once"
+    assert seen[-1].lost_workers == 1 and seen[-1].reruns == outcome.reruns <= 2
 
 
 def _completed_runs(dask_scheduler) -> dict[str, int]:
@@ -130,8 +288,8 @@ def test_worker_restarts_lose_no_finished_point(monkeypatch):
     monkeypatch.setattr(sweep_module, "POINTS_PER_WORKER", 3)
     clients, runs = [], {}
 
-    def at_the_end(done, total, failed, left):
-        if done == total:
+    def at_the_end(progress):
+        if progress.done == progress.total:
             runs.update(clients[0].run_on_scheduler(_completed_runs))
 
     base = load_scenario("force-direct", robot="planar2", duration=0.05)

@@ -1,141 +1,170 @@
-"""Parameter sweeps of a scenario on Dask: grids of ScenarioConfig values, one row a point.
+"""Running a sweep on Dask so that no finished point is lost.
 
-`sweep` runs every point of a design (the product of the varied values,
-each repeated over `seeds` seeds) through `simulate` on a ``dask.distributed``
-cluster: by default an embedded ``LocalCluster`` (processes, one thread
-each, as many workers as cores), started and closed by the call; with
-`scheduler` (or ``DASK_SCHEDULER_ADDRESS``) an existing one. A point that
-diverges or raises is a row with its status, not a crash; a worker that dies
-has its points rerun elsewhere (Dask's own bookkeeping). The sweep restarts
-a worker after `POINTS_PER_WORKER` points, which bounds its memory: pydrake
-1.51 never frees a built Python system (about 2.5 MB a build). It first
-collects every point already finished, since a restart drops the results a
-worker holds and Dask would run those points again.
+`run` runs the points of a `Design` (`designs`) through `simulate` on a
+``dask.distributed`` cluster: by default an embedded ``LocalCluster``
+(`embedded_cluster`: processes, one thread each, as many workers as cores),
+started and closed by the call; with `scheduler` (or
+``DASK_SCHEDULER_ADDRESS``) an existing one, which must answer within
+`connect_timeout` seconds (else InputError, one line). Each finished point's
+row goes to the results file (`rows.ResultsFile`) at once, and with `resume`
+only the points the file lacks run.
+
+What can go wrong, and what the sweep does:
+
+* a point that diverges or raises, or that kills every worker it runs on
+  (Dask's KilledWorker), is a row with its status;
+* a lost worker has its points rerun elsewhere (Dask's bookkeeping); the
+  sweep counts the workers lost and the points rerun, from the scheduler's
+  remove-worker events;
+* a lost scheduler raises `SchedulerLost`, Ctrl-C `SweepInterrupted` (a
+  KeyboardInterrupt); both say how many points are saved, once the client
+  and the cluster are closed without Dask's shutdown noise.
+
+The embedded cluster's workers are forked from one fork server per process
+(``multiprocessing``'s forkserver) that has imported the library: a worker
+starts, and restarts, in a fraction of a second instead of importing pydrake
+anew, and it ignores SIGINT, since the fork server was started with SIGINT
+ignored: a Ctrl-C reaches only this process, which closes the cluster. The
+sweep restarts a worker after `POINTS_PER_WORKER` points, which bounds its
+memory: pydrake 1.51 never frees a built Python system (about 2.5 MB a
+build). It first collects every point already finished, since a restart
+drops the results a worker holds.
 """
 
 from __future__ import annotations
 
+import collections
+import contextlib
 import dataclasses
-import itertools
+import logging
+import math
+import multiprocessing
 import os
+import signal
+import threading
 import time
-from collections.abc import Callable, Sequence
+import uuid
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
 
-import numpy as np
-
+from drake_control.analysis.designs import Design, Draw, Point, Vary, design, parse_vary, value_at
+from drake_control.analysis.rows import POINT, STATUS, STATUS_OK, WALL_TIME, ResultsFile
 from drake_control.errors import InputError, SimulationDiverged
 from drake_control.scenarios.config import ScenarioConfig
-from drake_control.scenarios.keys import canonical_key, parse_value, with_settings
-from drake_control.scenarios.registry import resolve
 from drake_control.scenarios.simulation import simulate
+
+__all__ = [
+    "CONNECT_TIMEOUT_S",
+    "POINTS_PER_WORKER",
+    "STATUS_OK",
+    "Design",
+    "Draw",
+    "Point",
+    "SchedulerLost",
+    "SweepInterrupted",
+    "SweepProgress",
+    "SweepResult",
+    "Vary",
+    "design",
+    "embedded_cluster",
+    "parse_vary",
+    "run",
+    "run_point",
+    "scheduler_address",
+    "sweep",
+    "value_at",
+]
 
 POINTS_PER_WORKER = 40
 """Points a worker runs before the sweep restarts it (through its nanny): each
 build keeps about 2.5 MB alive in pydrake 1.51, so this bounds a worker's
 growth to about 100 MB whatever the sweep's size."""
 
-STATUS_OK = "ok"
+CONNECT_TIMEOUT_S = 5.0
+"""How long an existing scheduler has to answer [s] (``--connect-timeout``)."""
+
+SCHEDULER_VARIABLE = "DASK_SCHEDULER_ADDRESS"
+"""The environment variable of the scheduler's address (Dask's own)."""
+
+_METHOD = "distributed.worker.multiprocessing-method"
+_PRELOAD = ["distributed", "drake_control.analysis.sweep"]
+"""What the fork server imports once for every worker it forks."""
+
+
+class SchedulerLost(RuntimeError):
+    """The sweep lost its Dask scheduler; the finished points are saved."""
+
+    def __init__(self, address: str, saved: int, total: int):
+        super().__init__(f"lost the Dask scheduler at {address}: {saved} of {total} points saved")
+        self.address, self.saved, self.total = address, saved, total
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a sweep; the finished points are saved."""
+
+    def __init__(self, saved: int, total: int):
+        super().__init__(f"interrupted: {saved} of {total} points saved")
+        self.saved, self.total = saved, total
 
 
 @dataclasses.dataclass(frozen=True)
-class Vary:
-    """One varied ScenarioConfig key (dotted, as ``--set`` takes it) and its values."""
+class SweepProgress:
+    """Where a sweep stands, after each finished point."""
 
-    key: str
-    values: tuple
-
-
-def parse_vary(spec: str) -> Vary:
-    """Parses ``KEY=V1,V2,...`` (YAML values, as ``--set`` reads one:
-    ``kp=[100,50],[200,100]``) or ``KEY=LO:HI:N`` (N numbers from LO to HI)."""
-    key, sep, text = spec.partition("=")
-    key, text = key.strip(), text.strip()
-    if not sep or not key or not text:
-        raise InputError(f"--vary {spec!r}: write KEY=V1,V2,... or KEY=LO:HI:N")
-    canonical_key(key, "--vary ")
-    parts = text.split(":")
-    if len(parts) == 3 and "[" not in text:
-        try:
-            low, high, count = float(parts[0]), float(parts[1]), int(parts[2])
-        except ValueError:
-            raise InputError(f"--vary {spec!r}: LO:HI:N needs two numbers and a count") from None
-        if count < 1:
-            raise InputError(f"--vary {spec!r}: N must be >= 1")
-        return Vary(key, tuple(float(v) for v in np.linspace(low, high, count)))
-    values = parse_value(f"[{text}]")
-    if not isinstance(values, list):
-        raise InputError(f"--vary {spec!r}: write KEY=V1,V2,... or KEY=LO:HI:N")
-    return Vary(key, tuple(values))
-
-
-def with_value(config: ScenarioConfig, key: str, value) -> ScenarioConfig:
-    """Returns `config` with `key` (dotted, or a flat alias) set to `value` (a
-    YAML value, or text to read as one), checked: the parser of ``--set``."""
-    if isinstance(value, str):
-        value = parse_value(value)
-    return with_settings(config, {key: value}, origin="--vary ")
+    done: int
+    """Points finished, those of a resumed file included."""
+    total: int
+    failed: int
+    """Finished points whose status is not ok."""
+    lost_workers: int
+    """Workers the cluster lost (not the sweep's own restarts)."""
+    reruns: int
+    """Points that were running, or finished but not yet collected, on a lost worker."""
+    seconds_left: float
 
 
 @dataclasses.dataclass(frozen=True)
-class Point:
-    """One point of a design: the varied values and the config that has them."""
+class SweepResult:
+    """A finished sweep: one row per point in design order, and what happened."""
 
-    values: dict
-    config: ScenarioConfig
-
-
-def design(base: ScenarioConfig, varies: Sequence[Vary], seeds: int = 1) -> list[Point]:
-    """The grid: the product of the varied values, each repeated over `seeds`
-    values of ``seed`` (0, 1, ...); every config checked, and resolved against
-    its scenario, before anything runs."""
-    if int(seeds) != seeds or seeds < 1:
-        raise InputError(f"--seeds must be a whole number >= 1, got {seeds}")
-    keys = [canonical_key(v.key, "--vary ") for v in varies]
-    if len(set(keys)) != len(keys):
-        raise InputError(f"a sweep key is varied twice: {[v.key for v in varies]}")
-    points = []
-    for combination in itertools.product(*(v.values for v in varies)):
-        config = with_settings(base, dict(zip(keys, combination, strict=True)), "--vary ")
-        resolve(config)  # the reference and the controller must fit
-        values = {v.key: value_at(config, key) for v, key in zip(varies, keys, strict=True)}
-        for seed in range(int(seeds)):
-            seeded = dataclasses.replace(config, seed=seed) if seeds > 1 else config
-            points.append(Point({**values, **({"seed": seed} if seeds > 1 else {})}, seeded))
-    return points
+    rows: list[dict]
+    resumed: int
+    """Points taken from the results file (``resume``)."""
+    lost_workers: int
+    reruns: int
 
 
-def value_at(config: ScenarioConfig, key: str):
-    """The value of the dotted `key` of `config`."""
-    value = config
-    for name in key.split("."):
-        value = getattr(value, name)
-    return value
+Progress = Callable[[SweepProgress], None]
 
 
 def run_point(config: ScenarioConfig) -> dict:
-    """Simulates one point; returns its metrics, ``status`` and ``point_wall_time_s``.
+    """Simulates one point; returns its metrics (floats), ``status`` and ``point_wall_time_s``.
 
-    ``status`` is "ok", "diverged: <when and what>" or "error: <type>: <message>".
+    ``status`` is "ok", "diverged: <when and what>" or "error: <type>: <message>",
+    one line each.
     """
-
     start = time.perf_counter()
     try:
-        metrics = dict(simulate(config).metrics)
+        metrics = {name: float(value) for name, value in simulate(config).metrics.items()}
         status = STATUS_OK
     except SimulationDiverged as error:
-        metrics, status = {}, f"diverged: {error}"
+        metrics, status = {}, f"diverged: {_one_line(error)}"
     except Exception as error:  # a row says what went wrong; the sweep goes on
-        metrics, status = {}, f"error: {type(error).__name__}: {' '.join(str(error).split())}"
+        metrics, status = {}, f"error: {type(error).__name__}: {_one_line(error)}"
     return {
         **metrics,
-        "status": status,
-        "point_wall_time_s": time.perf_counter() - start,
+        STATUS: status,
+        WALL_TIME: time.perf_counter() - start,
         _WORKER: _worker_address(),
     }
 
 
 _WORKER = "_worker"
-"""The row entry that says which worker ran the point (removed by `sweep`)."""
+"""The row entry that says which worker ran the point (removed by the sweep)."""
+
+
+def _one_line(error: BaseException) -> str:
+    return " ".join(str(error).split())
 
 
 def _worker_address() -> str | None:
@@ -147,97 +176,298 @@ def _worker_address() -> str | None:
         return None
 
 
-Progress = Callable[[int, int, int, float], None]
-"""progress(done, total, failed, seconds_left)."""
-
-
 def sweep(
     base: ScenarioConfig,
-    varies: Sequence[Vary],
+    varies: Sequence[Vary | Draw],
     *,
     seeds: int = 1,
+    samples: int | None = None,
+    sample_seed: int = 0,
+    **options,
+) -> list[dict]:
+    """Runs every point of `Design(base, varies, seeds, samples, sample_seed)`
+    on Dask (`run`, which takes the `options`); returns one row per point in
+    design order: ``point``, the varied values, the status, the wall time and
+    the metrics."""
+    return run(Design(base, tuple(varies), seeds, samples, sample_seed), **options).rows
+
+
+def run(
+    study: Design,
+    *,
     workers: int | None = None,
     scheduler: str | None = None,
+    connect_timeout: float = CONNECT_TIMEOUT_S,
+    results: str | Path | ResultsFile | None = None,
+    resume: bool = False,
     progress: Progress | None = None,
     on_cluster: Callable[[object], None] | None = None,
-) -> list[dict]:
-    """Runs every point of `design(base, varies, seeds)` on Dask; returns one row
-    per point, in design order: the varied values, the metrics, the status.
+) -> SweepResult:
+    """Runs the points of `study` on Dask, each finished row appended to `results`.
 
     Args:
-        base: the scenario whose fields are varied.
-        varies: the varied keys and values.
-        seeds: repeats of every point with seed 0, 1, ...
+        study: the design.
         workers: workers of the embedded LocalCluster (default: the cores).
         scheduler: an existing scheduler's address (default:
             ``DASK_SCHEDULER_ADDRESS``, else the embedded cluster).
+        connect_timeout: how long that scheduler has to answer [s].
+        results: the results file (a path, or an open `rows.ResultsFile`,
+            which closes with the sweep); None: none.
+        resume: run only the points the file at `results` lacks (it must
+            hold `study`).
         progress: called after every finished point.
         on_cluster: called with the Client once connected (e.g. to print the
             dashboard address).
-    """
-    from distributed import Client, LocalCluster, as_completed
 
-    points = design(base, varies, seeds)
-    scheduler = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")
-    cluster = None
-    if scheduler is None:
+    Raises:
+        InputError: a results file of another design, an unreachable scheduler.
+        SchedulerLost: the scheduler went away; the finished rows are saved.
+        SweepInterrupted: Ctrl-C; the finished rows are saved.
+    """
+    if resume and results is None:
+        raise InputError("resume needs the results file to resume")
+    points = study.points
+    file = results
+    if results is not None and not isinstance(results, ResultsFile):
+        file = ResultsFile(results, study, resume)
+    rows: dict[int, dict] = dict(file.finished) if file is not None else {}
+    resumed, runner = len(rows), None
+    try:
+        todo = [i for i in range(len(points)) if i not in rows]
+        if todo:
+            with _client(scheduler, workers, connect_timeout) as (client, address):
+                if on_cluster is not None:
+                    on_cluster(client)
+                runner = _Runner(client, address, points, rows, file, progress)
+                runner.run(todo)
+    except KeyboardInterrupt:
+        raise SweepInterrupted(_saved(file, rows), len(points)) from None
+    except InputError:  # no cluster: no empty results file left behind
+        if file is not None:
+            file.close(discard_empty=True)
+        raise
+    finally:
+        if file is not None:
+            file.close()
+    lost, reruns = (runner.lost_workers, runner.reruns) if runner else (0, 0)
+    return SweepResult([rows[i] for i in range(len(points))], resumed, lost, reruns)
+
+
+def _saved(file: ResultsFile | None, rows: dict) -> int:
+    return file.count if file is not None else len(rows)
+
+
+def scheduler_address(scheduler: str | None = None) -> tuple[str | None, str | None]:
+    """The scheduler a sweep uses, and where it came from: (`scheduler`, None),
+    (``DASK_SCHEDULER_ADDRESS``'s value, that name), or (None, None): the
+    embedded cluster."""
+    if scheduler:
+        return scheduler, None
+    address = os.environ.get(SCHEDULER_VARIABLE)
+    return (address, SCHEDULER_VARIABLE) if address else (None, None)
+
+
+@contextlib.contextmanager
+def _client(scheduler: str | None, workers: int | None, timeout: float) -> Iterator[tuple]:
+    """(Client, the scheduler's address): of an existing scheduler, or of an
+    embedded cluster; closed afterwards without Dask's shutdown noise."""
+    address, source = scheduler_address(scheduler)
+    if address is not None:
+        client = _connect(address, source, timeout)
+        try:
+            yield client, address
+        finally:
+            with _silenced():
+                client.close(timeout=timeout)
+        return
+    from distributed import Client
+
+    with embedded_cluster(workers) as cluster:
+        client = Client(cluster)
+        try:
+            yield client, cluster.scheduler_address
+        finally:
+            with _silenced():
+                client.close()
+
+
+def _connect(address: str, source: str | None, timeout: float):
+    from distributed import Client
+
+    whence = f" (from {source})" if source else ""
+    try:
+        return Client(address, timeout=timeout)
+    except OSError:
+        raise InputError(
+            f"no Dask scheduler answers at {address}{whence} within {timeout:g} s: "
+            f"is `dask scheduler` running there? (a slow network: --connect-timeout S)"
+        ) from None
+    except (ValueError, TypeError) as error:
+        raise InputError(
+            f"{address!r}{whence} is not a Dask scheduler address ({_one_line(error)}); "
+            f"write tcp://HOST:PORT"
+        ) from None
+
+
+@contextlib.contextmanager
+def embedded_cluster(workers: int | None = None) -> Iterator[object]:
+    """A LocalCluster for sweeps: `workers` processes (default: the cores), one
+    thread each, forked from the library's fork server (see the module), the
+    dashboard on a free port if bokeh is installed, Dask's log at errors only;
+    closed afterwards without Dask's shutdown noise."""
+    import dask
+    from distributed import LocalCluster
+
+    with dask.config.set({_METHOD: _fork_server()}):
         cluster = LocalCluster(
             n_workers=workers or os.cpu_count() or 1,
             threads_per_worker=1,
             processes=True,
             dashboard_address=":0",
+            silence_logs=logging.ERROR,
         )
-    client = Client(cluster if cluster is not None else scheduler)
+        try:
+            yield cluster
+        finally:
+            with _silenced():
+                cluster.close()
+
+
+def _fork_server() -> str:
+    """Starts multiprocessing's fork server once per process: it imports the
+    library, runs with SIGINT ignored (so do the workers it forks) and with
+    the environment Dask's nanny sets before it starts a worker. Returns the
+    start method for Dask: "forkserver", or "spawn" where there is none."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return "spawn"
+    import dask
+    from distributed.utils import get_mp_context
+
+    with dask.config.set({_METHOD: "forkserver"}):
+        context = get_mp_context()  # Dask sets its preload list once; then ours
+    context.set_forkserver_preload(_PRELOAD)
+    for name, value in (dask.config.get("distributed.nanny.pre-spawn-environ") or {}).items():
+        if value is not None:
+            os.environ.setdefault(name, str(value))
+    from multiprocessing import forkserver
+
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
-        if on_cluster is not None:
-            on_cluster(client)
-        futures = client.map(run_point, [p.config for p in points], pure=False)
-        index = {future.key: i for i, future in enumerate(futures)}
-        rows: list[dict | None] = [None] * len(points)
-        start, done, failed = time.perf_counter(), 0, 0
-        runs: dict[str, int] = {}
+        forkserver.ensure_running()  # spawned now: it inherits SIGINT ignored
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, previous)
+    return "forkserver"
 
-        def record(future, row: dict) -> str | None:
-            """Keeps a point's row and frees its result on the cluster; returns
-            the worker that ran it."""
-            nonlocal done, failed
-            future.release()
-            worker = row.pop(_WORKER, None)
-            rows[index[future.key]] = row
-            done += 1
-            failed += row["status"] != STATUS_OK
-            runs[worker] = runs.get(worker, 0) + 1
-            if progress is not None:
-                elapsed = time.perf_counter() - start
-                progress(done, len(points), failed, elapsed / done * (len(points) - done))
-            return worker
 
+@contextlib.contextmanager
+def _silenced() -> Iterator[None]:
+    """No log records at all for a while (Dask's while it shuts down)."""
+    previous = logging.root.manager.disable
+    logging.disable(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        logging.disable(previous)
+
+
+class _Runner:
+    """Runs points on a client and records each finished row at once: in the
+    rows, in the results file, in the progress."""
+
+    def __init__(self, client, address: str, points: list[Point], rows: dict, file, progress):
+        self.client, self.address, self.points = client, address, points
+        self.rows, self.file, self.progress = rows, file, progress
+        self.pending: dict[str, int] = {}  # the key of each point still out
+        self.runs: collections.Counter = collections.Counter()  # points since a restart
+        self.restarting: set[str] = set()  # workers the sweep itself restarts
+        self.events: collections.deque = collections.deque()  # the scheduler's, as they come
+        self.lost_workers = self.reruns = 0
+        self.failed = sum(row[STATUS] != STATUS_OK for row in rows.values())
+        self.started, self.finished_here = time.perf_counter(), 0
+
+    def run(self, todo: Sequence[int]):
+        """Runs the points `todo` (indices) to the end."""
+        from distributed import as_completed
+
+        token = uuid.uuid4().hex[:12]
+        try:
+            self.client.subscribe_topic("all", self.events.append)
+            futures = self.client.map(
+                run_point,
+                [self.points[i].config for i in todo],
+                key=[f"drake-control-point-{i}-{token}" for i in todo],
+                pure=False,
+            )
+        except OSError:
+            raise self._lost() from None
+        self.pending = {future.key: i for future, i in zip(futures, todo, strict=True)}
         completed = as_completed(futures, with_results=True)
-        for future, row in completed:
-            worker = record(future, row)
-            if worker is not None and runs[worker] >= POINTS_PER_WORKER and done < len(points):
+        for future, result in completed:
+            worker = self._record(future, result)
+            if worker is not None and self.runs[worker] >= POINTS_PER_WORKER and self.pending:
                 # First the points already finished: a restart drops the results a
                 # worker holds, and Dask would run those points again.
-                for other, other_row in completed.next_batch(block=False):
-                    record(other, other_row)
-                if done < len(points):
-                    client.restart_workers([worker], raise_for_error=False)
-                    runs[worker] = 0  # a nanny may restart it at the same address
-        return [{**p.values, **row} for p, row in zip(points, rows, strict=True)]
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+                for other, other_result in completed.next_batch(block=False):
+                    self._record(other, other_result)
+                self._restart(worker)
 
+    def _lost(self) -> SchedulerLost:
+        return SchedulerLost(self.address, _saved(self.file, self.rows), len(self.points))
 
-def write_csv(rows: list[dict], keys: Sequence[str], filename):
-    """Writes `rows`: the varied `keys` first, then status and wall time, then
-    every metric under its own name (empty where a point has none)."""
-    import csv
+    def _record(self, future, result) -> str | None:
+        """Keeps a finished point's row (and frees it on the cluster); returns
+        the worker that ran it."""
+        index = self.pending.pop(future.key, None)
+        if index is None:
+            return None
+        if future.status == "cancelled":  # the client lost its scheduler
+            raise self._lost()
+        if future.status == "error":  # e.g. KilledWorker: the point killed its workers
+            result = {STATUS: f"error: {type(result).__name__}: {_one_line(result)}"}
+            result[WALL_TIME] = math.nan
+        future.release()
+        worker = result.pop(_WORKER, None)
+        row = {POINT: index, **self.points[index].values, **result}
+        self.rows[index] = row
+        if self.file is not None:
+            self.file.append(row)
+        self.finished_here += 1
+        self.failed += row[STATUS] != STATUS_OK
+        self.runs[worker] += 1
+        self._count_losses()
+        self._report()
+        return worker
 
-    metrics = sorted({k for row in rows for k in row} - set(keys) - {"status", "point_wall_time_s"})
-    columns = [*keys, "status", "point_wall_time_s", *metrics]
-    with open(filename, "w", newline="") as stream:
-        writer = csv.DictWriter(stream, columns, restval="")
-        writer.writeheader()
-        writer.writerows(rows)
+    def _restart(self, worker: str):
+        self.restarting.add(worker)
+        try:
+            self.client.restart_workers([worker], raise_for_error=False)
+        except OSError:
+            raise self._lost() from None
+        self.runs[worker] = 0  # a nanny may restart it at the same address
+
+    def _count_losses(self):
+        """Counts the lost workers and their points from the scheduler's events."""
+        while self.events:
+            _, message = self.events.popleft()
+            if not isinstance(message, dict) or message.get("action") != "remove-worker":
+                continue
+            worker = message.get("worker")
+            if worker in self.restarting:
+                self.restarting.discard(worker)
+                continue
+            if message.get("expected"):
+                continue
+            self.lost_workers += 1
+            keys = {*message.get("processing-tasks", ()), *message.get("lost-computed-tasks", ())}
+            self.reruns += len(keys & self.pending.keys())
+
+    def _report(self):
+        if self.progress is None:
+            return
+        done, total = len(self.rows), len(self.points)
+        elapsed = time.perf_counter() - self.started
+        left = elapsed / self.finished_here * (total - done)
+        self.progress(SweepProgress(done, total, self.failed, self.lost_workers, self.reruns, left))

@@ -13,6 +13,7 @@ import re
 from collections.abc import Sequence
 from pathlib import Path
 
+from drake_control.analysis.sweep import CONNECT_TIMEOUT_S
 from drake_control.errors import InputError
 from drake_control.robots.models import ROBOTS
 from drake_control.robots.robot_file import robot_label
@@ -147,21 +148,82 @@ def _add_analyze(commands):
 
 
 def _add_sweep(commands):
-    sweep = commands.add_parser("sweep", help="run a grid of parameter values on Dask")
+    sweep = commands.add_parser(
+        "sweep", help="run a grid or a Monte Carlo study of parameter values on Dask"
+    )
     _scenario(sweep)
+
+    def positive(kind, minimum, what):
+        def read(text):
+            value = kind(text)  # a ValueError is argparse's "invalid ... value"
+            if not value >= minimum or (kind is float and value == minimum):
+                raise argparse.ArgumentTypeError(f"must be {what}, got {text}")
+            return value
+
+        read.__name__ = kind.__name__
+        return read
+
     sweep.add_argument(
         "--vary",
-        metavar="KEY=V1,V2|KEY=LO:HI:N",
+        metavar="KEY=V1,V2|KEY=LO:HI:N|KEY=uniform(LO,HI)|KEY=loguniform(LO,HI)",
         action="append",
-        required=True,
-        help="a config key (as --set takes it) and its values; repeat for a grid",
+        default=[],
+        help="a config key (as --set takes it) and its values, or a random draw of it "
+        "(with --samples); repeat for a grid",
     )
-    sweep.add_argument("--seeds", metavar="N", type=int, default=1, help="seeds per point")
-    sweep.add_argument("--workers", metavar="N", type=int, help="local workers (default: cores)")
-    sweep.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler")
-    sweep.add_argument("--csv", metavar="FILE", help="write one row per point")
-    sweep.add_argument("--plot", metavar="FILE", help="write a PNG (heatmap or lines)")
-    sweep.add_argument("--metric", metavar="NAME", help="the metric to plot")
+    sweep.add_argument(
+        "--samples", metavar="N", type=int, help="random points of the drawn keys (Monte Carlo)"
+    )
+    sweep.add_argument(
+        "--seed",
+        metavar="S",
+        type=int,
+        default=0,
+        dest="sample_seed",
+        help="the seed of the random draws (default 0); not the scenario's noise seed, "
+        "which is the config key seed (--set seed=K, or --seeds N)",
+    )
+    sweep.add_argument(
+        "--seeds",
+        metavar="N",
+        type=int,
+        default=1,
+        help="repeat every point with the scenario's noise seed (config key seed) 0..N-1",
+    )
+    sweep.add_argument(
+        "--workers",
+        metavar="N",
+        type=positive(int, 1, ">= 1"),
+        help="workers of the embedded cluster (default: the cores); not with --scheduler",
+    )
+    sweep.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="an existing Dask scheduler (default: DASK_SCHEDULER_ADDRESS, else embedded)",
+    )
+    sweep.add_argument(
+        "--connect-timeout",
+        metavar="S",
+        type=positive(float, 0.0, "> 0 s"),
+        default=CONNECT_TIMEOUT_S,
+        help=f"how long that scheduler has to answer (default {CONNECT_TIMEOUT_S:g} s)",
+    )
+    sweep.add_argument(
+        "--csv",
+        metavar="FILE",
+        help="the results file, a row per point as it finishes (default: a new "
+        "sweep-LAW-DATE-TIME.csv here)",
+    )
+    sweep.add_argument(
+        "--resume",
+        metavar="FILE",
+        help="run only the points FILE lacks, appending to it (FILE holds its design: "
+        "give the same NAME and --vary, or neither)",
+    )
+    sweep.add_argument(
+        "--plot", metavar="FILE", help="write a PNG (heatmap, lines, or histograms and scatters)"
+    )
+    sweep.add_argument("--metric", metavar="NAME", help="the metric to show first and plot")
 
 
 def add_common(parser):

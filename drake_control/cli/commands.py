@@ -8,14 +8,24 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import shlex
 import sys
 from collections.abc import Iterator, Sequence
+from pathlib import Path
 
 from pydrake.geometry import Meshcat
 
+from drake_control.analysis.designs import Design, parse_vary
 from drake_control.analysis.linearize import format_report, linearize
-from drake_control.analysis.sweep import STATUS_OK, design, parse_vary, sweep
-from drake_control.analysis.sweep import write_csv as write_sweep_csv
+from drake_control.analysis.rows import ResultsFile, default_path, read_design
+from drake_control.analysis.studies import report
+from drake_control.analysis.sweep import (
+    SchedulerLost,
+    SweepInterrupted,
+    SweepProgress,
+    run,
+    scheduler_address,
+)
 from drake_control.cli.arguments import (
     PLOT_FORMATS,
     UsageError,
@@ -35,7 +45,13 @@ from drake_control.reports.export import (
     write_metrics_csv,
 )
 from drake_control.reports.playback import CAMERA
-from drake_control.reports.plotting import plot_comparison, plot_poles, plot_result, plot_sweep
+from drake_control.reports.plotting import (
+    plot_comparison,
+    plot_monte_carlo,
+    plot_poles,
+    plot_result,
+    plot_sweep,
+)
 from drake_control.robots.robot_file import robot_label
 from drake_control.scenarios.builder import build_scenario
 from drake_control.scenarios.registry import COMPARE_REFERENCES, SCENARIOS, SECTIONS, resolve
@@ -111,54 +127,77 @@ def _warn(metrics: dict[str, float]):
         )
 
 
-def _sweep_progress(done: int, total: int, failed: int, seconds_left: float):
-    """Prints points done, failures and the time left on stderr."""
-    line = f"sweep: {done}/{total} points, {failed} failed, about {seconds_left:.0f} s left"
-    _status_line(line, last=done == total)
+def _sweep_progress(progress: SweepProgress):
+    """Prints points done, failures, lost workers, reruns and the time left on stderr."""
+    faults = (
+        f", {progress.lost_workers} workers lost, {progress.reruns} points rerun"
+        if progress.lost_workers or progress.reruns
+        else ""
+    )
+    line = (
+        f"sweep: {progress.done}/{progress.total} points, {progress.failed} failed{faults}, "
+        f"about {progress.seconds_left:.0f} s left"
+    )
+    _status_line(line, last=progress.done == progress.total)
 
 
 def _sweep(args) -> int:
-    csv, plot = writable(args.csv, "--csv"), writable(args.plot, "--plot", PLOT_FORMATS)
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    plot = writable(args.plot, "--plot", PLOT_FORMATS)
     if args.metric is not None and args.metric not in METRICS:
         raise UsageError(unknown_metric(args.metric))
-    config = config_from(args)
-    varies = [parse_vary(spec) for spec in args.vary]
-    points = design(config, varies, args.seeds)  # refuses bad keys before any run
-    print(
-        f"sweep of {title(config)}: {len(points)} points",
-        flush=True,
-    )
-
-    def on_cluster(client):
-        print(f"Dask dashboard: {client.dashboard_link}", flush=True)
-
-    rows = sweep(
-        config,
-        varies,
-        seeds=args.seeds,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        progress=None if args.quiet else _sweep_progress,
-        on_cluster=on_cluster,
-    )
-    keys = [v.key for v in varies] + (["seed"] if args.seeds > 1 else [])
-    failed = [row for row in rows if row["status"] != STATUS_OK]
-    print(f"{len(rows) - len(failed)} points ok, {len(failed)} failed")
-    for row in failed:
-        print(f"  {', '.join(f'{k}={row[k]}' for k in keys)}: {row['status']}")
-    if csv is not None:
-        write_sweep_csv(rows, keys, csv)
-        print(f"wrote {csv}")
-    if plot is not None:
-        plot_sweep(
-            rows,
-            keys[:2],
-            plot,
-            metric=args.metric,
-            title=title(config),
+    address, source = scheduler_address(args.scheduler)
+    if args.workers is not None and address is not None:
+        raise UsageError(
+            f"--workers is for the embedded cluster; the scheduler at {address} "
+            f"({source or '--scheduler'}) runs the points on its own workers"
         )
+    if args.resume and args.csv and Path(args.csv) != Path(args.resume):
+        raise UsageError("--resume FILE appends to FILE: leave out --csv")
+    if args.resume and not (args.name or args.config or args.vary):
+        study = read_design(args.resume)  # the design the file holds
+    elif not args.vary:
+        raise UsageError("give at least one --vary KEY=VALUES (or --resume FILE)")
+    else:
+        varies = [parse_vary(spec) for spec in args.vary]
+        study = Design(config_from(args), varies, args.seeds, args.samples, args.sample_seed)
+    total = len(study.points)  # refuses bad keys and values before any run
+    path = Path(args.resume) if args.resume else writable(args.csv, "--csv") or default_path(study)
+    results = ResultsFile(path, study, resume=bool(args.resume))
+    done = f", {results.count} already there" if args.resume else ""
+    print(f"sweep of {title(study.base)}: {total} points, rows to {path}{done}", flush=True)
+    try:
+        outcome = run(
+            study,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            connect_timeout=args.connect_timeout,
+            results=results,
+            progress=None if args.quiet else _sweep_progress,
+            on_cluster=lambda client: (
+                print(f"Dask dashboard: {client.dashboard_link}", flush=True)
+                if "dashboard" in client.scheduler_info().get("services", {})
+                else None
+            ),
+        )
+    except (SchedulerLost, SweepInterrupted) as stop:
+        lost = isinstance(stop, SchedulerLost)
+        again = ["--scheduler", args.scheduler] if args.scheduler else []
+        print(
+            f"{chr(10) if sys.stderr.isatty() else ''}drake-control: "
+            f"{f'lost the Dask scheduler at {stop.address}' if lost else 'interrupted'}: "
+            f"{stop.saved} of {stop.total} points saved in {path}; finish the study with: "
+            f"{shlex.join(['drake-control', 'sweep', '--resume', str(path), *again])}",
+            file=sys.stderr,
+        )
+        return 1 if lost else 130
+    print("\n".join(report(outcome.rows, study, args.metric, outcome.lost_workers, outcome.reruns)))
+    print(f"rows in {path}")
+    if plot is not None:
+        if study.random:
+            random, grid = [d.key for d in study.random], [v.key for v in study.grid]
+            plot_monte_carlo(outcome.rows, random, plot, args.metric, grid, title(study.base))
+        else:
+            plot_sweep(outcome.rows, study.keys()[:2], plot, args.metric, title(study.base))
         print(f"wrote {plot}")
     return 0
 

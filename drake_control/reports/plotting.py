@@ -425,3 +425,62 @@ def plot_sweep(
         axes.set_ylabel(y_key)
     figure.suptitle(title or f"Sweep: {metric}")
     return _save(figure, filename)
+
+
+def plot_monte_carlo(
+    rows: list[dict],
+    random_keys: list[str],
+    filename: str | Path | None = None,
+    metric: str | None = None,
+    groups: list[str] | tuple = (),
+    title: str = "",
+) -> Figure:
+    """Plots a Monte Carlo sweep: the histogram of the metric over the samples
+    that ran ok, then its scatter against each randomly drawn key; failed
+    samples are marked with x at the bottom of each scatter. One colour per
+    combination of the grid keys `groups`.
+
+    Args:
+        rows: the rows of `drake_control.analysis.sweep.sweep`.
+        random_keys: the drawn keys (``--vary KEY=uniform(LO,HI)``).
+        filename: where to write the PNG; None: only return the figure.
+        metric: the metric (default: `default_sweep_metric`).
+        groups: the grid keys the samples are crossed with.
+        title: the figure's title.
+    """
+    metric = metric or default_sweep_metric(rows)
+    if not any(metric in row for row in rows):
+        valid = sorted({k for row in rows for k in row if isinstance(row[k], int | float)})
+        raise InputError(f"unknown metric {metric!r}; valid metrics: {', '.join(valid)}")
+    grouped: dict[str, list[dict]] = {}
+    for row in rows:
+        label = ", ".join(
+            f"{k}={row[k]:g}" if isinstance(row[k], float) else f"{k}={row[k]}" for k in groups
+        )
+        grouped.setdefault(label, []).append(row)
+    figure = Figure(figsize=(_WIDTH, 3.6), layout="constrained")
+    panels = figure.subplots(1, 1 + len(random_keys), squeeze=False)[0]
+    good = [row.get(metric, np.nan) for row in rows if row.get("status") == "ok"]
+    floor = float(np.nanmin(good)) if np.isfinite(good).any() else 0.0
+    for index, (label, members) in enumerate(grouped.items()):
+        color = f"C{index % 10}"
+        ok = [
+            row
+            for row in members
+            if row.get("status") == "ok" and np.isfinite(row.get(metric, np.nan))
+        ]
+        failed = [row for row in members if row.get("status") != "ok"]
+        values = [row[metric] for row in ok]
+        panels[0].hist(values, bins="auto", alpha=0.6, color=color, label=label or None)
+        for axes, key in zip(panels[1:], random_keys, strict=True):
+            axes.plot([row[key] for row in ok], values, "o", ms=3, color=color)
+            axes.plot([row[key] for row in failed], [floor] * len(failed), "rx", ms=8)
+    panels[0].set_xlabel(metric)
+    panels[0].set_ylabel("samples")
+    if groups:
+        panels[0].legend(fontsize=8)
+    for axes, key in zip(panels[1:], random_keys, strict=True):
+        axes.set_xlabel(key)
+        axes.set_ylabel(metric)
+    figure.suptitle(title or f"Monte Carlo: {metric}")
+    return _save(figure, filename)
