@@ -62,11 +62,18 @@ def system_block_html(name: str, inputs: list[str], outputs: list[str]) -> str:
         port = ports[i] if i < len(ports) else ""
         arrow = "&rarr; " if side == "in" and port else ""
         tail = " &rarr;" if side == "out" and port else ""
-        return f'<td class="pydrake-port-{side}">{arrow}{port}{tail}</td>'
+        align = "right" if side == "in" else "left"
+        style = f"padding: 0 0.4em; text-align: {align}; border: none;"
+        return f'<td class="pydrake-port-{side}" style="{style}">{arrow}{port}{tail}</td>'
 
     body = []
     for i in range(rows):
-        middle = f'<td class="pydrake-system-name" rowspan="{rows}">{name}</td>' if i == 0 else ""
+        style = "border: 1px solid currentColor; padding: 0.3em 0.8em; text-align: center;"
+        middle = (
+            f'<td class="pydrake-system-name" rowspan="{rows}" style="{style}">{name}</td>'
+            if i == 0
+            else ""
+        )
         body.append(f"<tr>{cell(inputs, i, 'in')}{middle}{cell(outputs, i, 'out')}</tr>")
     return (
         '<table class="pydrake-system" style="margin: 0.5em 0; border-collapse: collapse;">'
