@@ -3,11 +3,13 @@
 sensor, the admittance and the analysis?
 
 Each mutant changes one line of a copy of ``drake_control/`` (never the
-working tree): the copy, with ``models/``, ``tests/`` and ``pyproject.toml``,
-goes into a temporary folder, which comes first on the import path of a
-pytest run of `SUITE` (the fast tests of those parts, ``-m "not slow"``,
-stopping at the first failure). A mutant is killed when that run fails, and
-survives when it passes. The unmutated copy runs first and must pass.
+working tree): the copy, with ``models/``, ``tests/`` and ``pyproject.toml``
+as committed at ``--ref`` (default HEAD; ``--worktree`` takes the working
+tree's files), goes into a temporary folder, which comes first on the import
+path of a pytest run of `SUITE` (the fast tests of those parts,
+``-m "not slow"``, stopping at the first failure). A mutant is killed when
+that run fails, and survives when it passes. The unmutated copy runs first
+and must pass.
 
     python tests/mutants.py                      # every mutant, a table on stdout
     python tests/mutants.py --markdown docs/mutants.md
@@ -21,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import datetime
 import os
 import shutil
 import subprocess
@@ -172,11 +175,26 @@ MUTANTS = [
 ]
 
 
-def _copy_tree(target: Path):
+COPIED = ("drake_control", "models", "tests", "pyproject.toml")
+
+
+def _copy_tree(target: Path, ref: str | None):
+    """The package, its models, the tests and pyproject.toml into `target`: as
+    committed at `ref` (git archive), or as they are in the working tree (None)."""
+    target.mkdir(parents=True)
+    if ref is not None:
+        archive = subprocess.run(
+            ["git", "archive", "--format=tar", ref, *COPIED],
+            cwd=ROOT, capture_output=True, check=True,
+        ).stdout  # fmt: skip
+        subprocess.run(["tar", "-x", "-C", str(target)], input=archive, check=True)
+        return
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
-    for folder in ("drake_control", "models", "tests"):
-        shutil.copytree(ROOT / folder, target / folder, ignore=ignore)
-    shutil.copy(ROOT / "pyproject.toml", target / "pyproject.toml")
+    for name in COPIED:
+        if (ROOT / name).is_dir():
+            shutil.copytree(ROOT / name, target / name, ignore=ignore)
+        else:
+            shutil.copy(ROOT / name, target / name)
 
 
 def _run_suite(tree: Path, workers: str, timeout: float) -> tuple[str, str, float]:
@@ -215,13 +233,13 @@ def _log(line: str):
     print(line, flush=True)
 
 
-def run(mutants, workers: str, timeout: float, log=_log) -> list[dict]:
+def run(mutants, workers: str, timeout: float, ref: str | None, log=_log) -> list[dict]:
     rows = []
     with tempfile.TemporaryDirectory(prefix="drake_control_mutants_") as scratch:
         # One snapshot of the checkout: every mutant starts from it, whatever
         # changes in the working tree meanwhile.
         base = Path(scratch) / "base"
-        _copy_tree(base)
+        _copy_tree(base, ref)
         if not _imports_the_copy(base):
             raise SystemExit("the copy of drake_control is not the one imported: cannot mutate")
         outcome, tail, seconds = _run_suite(base, workers, timeout)
@@ -253,7 +271,8 @@ def markdown(rows: list[dict], seconds: float) -> str:
         "# Mutants",
         "",
         "Made by `python tests/mutants.py --markdown docs/mutants.md` "
-        f"({killed} of {len(rows)} killed, {seconds / 60:.1f} min on 2 cores).",
+        f"({killed} of {len(rows)} killed, {seconds / 60:.1f} min on 2 cores, "
+        f"{datetime.date.today().isoformat()}).",
         "",
         "Each mutant changes one line of a copy of the package; the fast tests of",
         "the laws, the sensor, the force loop and the analysis run against it",
@@ -281,13 +300,23 @@ def main(argv=None) -> int:
     parser.add_argument("--markdown", help="write the report as a Markdown page here")
     parser.add_argument("--workers", default="2", help="pytest-xdist workers (default 2)")
     parser.add_argument("--timeout", type=float, default=900.0, help="[s] per suite run")
+    parser.add_argument(
+        "--ref",
+        default="HEAD",
+        help="the commit whose package and tests are mutated and run (default HEAD)",
+    )
+    parser.add_argument(
+        "--worktree",
+        action="store_true",
+        help="mutate the working tree's files instead of a commit's (uncommitted changes)",
+    )
     args = parser.parse_args(argv)
     chosen = [m for m in MUTANTS if not args.only or m.name in args.only]
     if args.only and len(chosen) != len(args.only):
         known = ", ".join(m.name for m in MUTANTS)
         parser.error(f"unknown mutant in {args.only}; the mutants: {known}")
     start = time.perf_counter()
-    rows = run(chosen, args.workers, args.timeout)
+    rows = run(chosen, args.workers, args.timeout, None if args.worktree else args.ref)
     report = markdown(rows, time.perf_counter() - start)
     if args.markdown:
         Path(args.markdown).write_text(report)
