@@ -283,8 +283,10 @@ def _client(scheduler: str | None, workers: int | None, timeout: float) -> Itera
     from distributed import Client
 
     with embedded_cluster(workers) as cluster:
-        client = Client(cluster)
+        client, interrupted = _started(lambda: Client(cluster))
         try:
+            if interrupted:
+                raise KeyboardInterrupt
             yield client, cluster.scheduler_address
         finally:
             with _silenced():
@@ -319,18 +321,36 @@ def embedded_cluster(workers: int | None = None) -> Iterator[object]:
     from distributed import LocalCluster
 
     with dask.config.set({_METHOD: _fork_server()}):
-        cluster = LocalCluster(
-            n_workers=workers or os.cpu_count() or 1,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=":0",
-            silence_logs=logging.ERROR,
+        cluster, interrupted = _started(
+            lambda: LocalCluster(
+                n_workers=workers or os.cpu_count() or 1,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=":0",
+                silence_logs=logging.ERROR,
+            )
         )
         try:
+            if interrupted:
+                raise KeyboardInterrupt
             yield cluster
         finally:
             with _silenced():
                 cluster.close()
+
+
+def _started(make: Callable[[], object]) -> tuple[object, bool]:
+    """(`make()`, whether Ctrl-C came meanwhile): Ctrl-C is held back until
+    `make` returns, since a half-started cluster or client cannot be closed
+    (its processes would print their tracebacks)."""
+    if threading.current_thread() is not threading.main_thread():
+        return make(), False
+    caught = []
+    previous = signal.signal(signal.SIGINT, lambda *_: caught.append(True))
+    try:
+        return make(), bool(caught)
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _fork_server() -> str:
@@ -403,7 +423,13 @@ class _Runner:
         except OSError:
             raise self._lost() from None
         self.pending = {future.key: i for future, i in zip(futures, todo, strict=True)}
-        completed = as_completed(futures, with_results=True)
+        try:
+            self._collect(as_completed(futures, with_results=True))
+        finally:
+            with contextlib.suppress(Exception):  # else the scheduler logs its event of
+                self.client.unsubscribe_topic("all")  # this client's leaving to it, closed
+
+    def _collect(self, completed):
         for future, result in completed:
             worker = self._record(future, result)
             if worker is not None and self.runs[worker] >= POINTS_PER_WORKER and self.pending:
@@ -443,10 +469,14 @@ class _Runner:
     def _restart(self, worker: str):
         self.restarting.add(worker)
         try:
-            self.client.restart_workers([worker], raise_for_error=False)
+            _, interrupted = _started(
+                lambda: self.client.restart_workers([worker], raise_for_error=False)
+            )
         except OSError:
             raise self._lost() from None
         self.runs[worker] = 0  # a nanny may restart it at the same address
+        if interrupted:
+            raise KeyboardInterrupt
 
     def _count_losses(self):
         """Counts the lost workers and their points from the scheduler's events."""
