@@ -133,13 +133,15 @@ def _lag(result):
 
 
 def test_sensor_delay_is_configurable():
-    """The sensor reports the previous step's force (one step behind the contact it
-    measures), and `delay_steps` more; the loop still holds 10 N (measured 9.995 N).
-    The step-by-step timing of every option: tests/test_sensor_timing.py."""
+    """`delay_steps` more steps of delay in the closed loop, which still holds 10 N
+    (measured 9.995 N). The lag that best aligns the logged signals is a fit to
+    the contact's dynamics, so only the difference of two is compared here; the
+    sensor's absolute timing, step by step for every option, is
+    tests/test_sensor_timing.py."""
     base = dict(robot="planar2", duration=2.5)  # in contact from 1.1 s
     plain = simulate(load_scenario("force-direct", **base))
     delayed = simulate(load_scenario("force-direct", sensor_delay_steps=3, **base))
-    assert (_lag(plain), _lag(delayed)) == (1, 4)
+    assert _lag(delayed) - _lag(plain) == 3
     assert abs(delayed.metrics["steady_contact_force_N"] - 10.0) < 0.05
 
 
