@@ -214,9 +214,17 @@ def _run_suite(tree: Path, workers: str, timeout: float) -> tuple[str, str, floa
     except subprocess.TimeoutExpired:
         return "error", "timed out", time.perf_counter() - start
     lines = [line for line in run.stdout.splitlines() if line.strip()]
-    failed = [line for line in lines if line.startswith(("FAILED", "ERROR"))]
+    failed = [line for line in lines if line.startswith("FAILED ")]
+    failed = failed or [line for line in lines if line.startswith("ERROR ")]
     tail = failed[0] if failed else (lines[-1] if lines else run.stderr[-300:])
-    outcome = {0: "passed", 1: "failed"}.get(run.returncode, "error")
+    # A failed test is a kill, whatever the exit status (-x under xdist stops
+    # with "interrupted"); a run that broke without any failed test is not.
+    if run.returncode == 0:
+        outcome = "passed"
+    elif any(line.startswith("FAILED ") for line in lines):
+        outcome = "failed"
+    else:
+        outcome = "error"
     return outcome, tail, time.perf_counter() - start
 
 
