@@ -436,9 +436,10 @@ def plot_monte_carlo(
     title: str = "",
 ) -> Figure:
     """Plots a Monte Carlo sweep: the histogram of the metric over the samples
-    that ran ok, then its scatter against each randomly drawn key; failed
-    samples are marked with x at the bottom of each scatter. One colour per
-    combination of the grid keys `groups`.
+    that ran ok, then its scatter against each randomly drawn key (on a log
+    axis where its values span more than a factor 100); failed samples are
+    marked with x at the bottom of each scatter. One colour per combination
+    of the grid keys `groups`.
 
     Args:
         rows: the rows of `drake_control.analysis.sweep.sweep`.
@@ -482,5 +483,8 @@ def plot_monte_carlo(
     for axes, key in zip(panels[1:], random_keys, strict=True):
         axes.set_xlabel(key)
         axes.set_ylabel(metric)
+        drawn = np.array([row[key] for row in rows], dtype=float)
+        if drawn.min() > 0 and drawn.max() > 100 * drawn.min():  # e.g. loguniform
+            axes.set_xscale("log")
     figure.suptitle(title or f"Monte Carlo: {metric}")
     return _save(figure, filename)
