@@ -152,11 +152,13 @@ MUTANTS = [
         "7.49's damping added instead of subtracted in the discrete step",
     ),
     Mutant(
-        "parallel-composition-difference",
+        "parallel-composition-outputs-swapped",
         "drake_control/controllers/force.py",
-        'for source, index in (("desired", 0), ("force", 1)):',
-        'for source, index in (("desired", 0), ("force", 0)):',
-        "7.50 without x_c (both sources into one adder input)",
+        "for quantity, adder in zip(self._QUANTITIES, adders, strict=True):\n"
+        "            builder.ExportOutput(",
+        "for quantity, adder in zip(self._QUANTITIES, adders[::-1], strict=True):\n"
+        "            builder.ExportOutput(",
+        "7.50's sums on the wrong outputs (x_r is the sum of the accelerations)",
     ),
     Mutant(
         "analysis-damping-ratio-sign",

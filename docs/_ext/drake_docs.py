@@ -14,6 +14,7 @@
     force-direct`` prints (the same switch);
   * ``tables/uncertain_wall.md``: force control against position control
     on five walls (the same switch);
+  * ``cli/help_COMMAND.txt``: what ``drake-control COMMAND --help`` prints;
   * ``tables/config.md``, ``tables/metrics.md``, ``tables/scenarios.md``:
     the configuration keys (``docs/make_config_table.py``), the metrics and
     the scenarios' defaults, from the code.
@@ -186,6 +187,30 @@ def compare_tables(out: Path, run: bool):
         _write_if_changed(out / f"compare_{section}.md", text)
 
 
+COMMANDS = ("list", "run", "compare", "analyze", "sweep")
+
+
+def cli_help(out: Path):
+    """`drake-control COMMAND --help` of each command, as the parser prints it."""
+    import os
+
+    from drake_control.cli import main
+
+    columns = os.environ.get("COLUMNS")
+    os.environ["COLUMNS"] = "100"
+    try:
+        for command in COMMANDS:
+            printed = io.StringIO()
+            with contextlib.redirect_stdout(printed), contextlib.suppress(SystemExit):
+                main([command, "--help"])
+            _write_if_changed(out / f"help_{command}.txt", printed.getvalue())
+    finally:
+        if columns is None:
+            os.environ.pop("COLUMNS", None)
+        else:
+            os.environ["COLUMNS"] = columns
+
+
 def analysis_report(out: Path, run: bool):
     """What `drake-control analyze force-direct` prints."""
     from drake_control.cli import main
@@ -277,6 +302,7 @@ def generate(app):
     copy_notebooks()
     scenario_diagrams(GENERATED / "diagrams")
     config_tables(GENERATED / "tables")
+    cli_help(GENERATED / "cli")
     run = bool(app.config.drake_docs_run_studies)
     compare_tables(GENERATED / "tables", run)
     analysis_report(GENERATED / "tables", run)
