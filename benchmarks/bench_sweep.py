@@ -67,14 +67,19 @@ def _study(count: int, duration: float) -> Design:
     return Design(base, (Vary("force_reference", forces),))
 
 
-def _overhead(address: str, study: Design) -> float:
+def _overhead(address: str, count: int) -> tuple[float, float]:
     """A point's fixed overhead on a running cluster [s]: the workers' time
     not spent in a point, per point (elapsed x workers - the points' own
-    wall times, over the points)."""
+    wall times, over the points), for `count` short points, the design's
+    checks included; and the design's share of it."""
     start = time.perf_counter()
+    study = _study(count, 0.05)
+    _ = study.points  # every value read by the parser, every point checked
+    designed = time.perf_counter()
     rows = run(study, scheduler=address).rows
     elapsed = time.perf_counter() - start
-    return (elapsed * SWEEP_WORKERS - sum(r["point_wall_time_s"] for r in rows)) / len(rows)
+    idle = elapsed * SWEEP_WORKERS - sum(r["point_wall_time_s"] for r in rows)
+    return idle / count, (designed - start) * SWEEP_WORKERS / count
 
 
 def bench_sweep(settings: Settings) -> dict:
@@ -94,11 +99,12 @@ def bench_sweep(settings: Settings) -> dict:
     cold = time.perf_counter() - start
 
     # Warm: a running cluster whose workers have built once.
-    short = _study(40 if full else 8, 0.05)
+    short = 40 if full else 8
     with embedded_cluster(SWEEP_WORKERS) as cluster:
         address = cluster.scheduler_address
         run(_study(SWEEP_WORKERS, 0.05), scheduler=address)
-        overheads = [_overhead(address, short) for _ in range(3 if full else 1)]
+        measured = [_overhead(address, short) for _ in range(3 if full else 1)]
+        overheads, designs = [m[0] for m in measured], [m[1] for m in measured]
         start = time.perf_counter()
         warm_rows = run(study, scheduler=address).rows
         parallel = time.perf_counter() - start
@@ -116,7 +122,8 @@ def bench_sweep(settings: Settings) -> dict:
         "spawn_cluster_start_s": median(spawn_starts),
         "overhead_per_point_s": median(overheads),
         "overheads_per_point_s": overheads,
-        "overhead_points": len(short.points),
+        "design_per_point_s": median(designs),
+        "overhead_points": short,
         "all_ok": all(r["status"] == "ok" for r in rows + warm_rows),
         "points_per_worker_before_restart": POINTS_PER_WORKER,
         "cores": os.cpu_count(),
@@ -161,7 +168,8 @@ def print_sweep(r: dict):
     print(
         f"  [{_verdict(r['overhead_per_point_s'], POINT_OVERHEAD_LIMIT_S)}] fixed overhead per "
         f"point on a running cluster ({r['overhead_points']} points of 0.05 s) = "
-        f"{r['overhead_per_point_s']:.3f} s ({overheads}; target < {POINT_OVERHEAD_LIMIT_S:g} s)"
+        f"{r['overhead_per_point_s']:.3f} s ({overheads}; target < {POINT_OVERHEAD_LIMIT_S:g} s), "
+        f"of which the design's checks {r['design_per_point_s']:.3f} s"
     )
     print(
         f"  serial {r['serial_s']:.2f} s; on a running cluster {r['parallel_s']:.2f} s: "

@@ -56,11 +56,14 @@ def test_a_designs_configs_equal_the_parsers_of_each_combination():
         parse_vary("force_reference=5,10"),
         parse_vary("kp=[100,50],[200,100]"),
         parse_vary("controller=force-direct,force-parallel"),
-        parse_vary("natural_frequency=10,20"),  # an alias
+        parse_vary("natural_frequency=0,20"),  # an alias, whose 0 reads null
         parse_vary("wall={offset: 0.01, friction: 0.5},{offset: 0.0}"),  # a section, merged
+        parse_vary("control_period=0.004:0:2"),  # floats, whose 0 reads null
     ]
     points = design(base, varies)
-    assert len(points) == 32
+    assert len(points) == 64
+    assert {p.config.control_period for p in points} == {0.004, None}
+    assert {p.config.gains.natural_frequency for p in points} == {None, 20.0}
     for point in points:
         given = {v.key: value for v, value in zip(varies, _given(varies, point), strict=True)}
         assert point.config == with_settings(base, given), given

@@ -15,11 +15,14 @@ order given, so the same `sample_seed` gives the same points bit for bit.
 Every value goes through the one parser of config values
 (`drake_control.scenarios.keys`): each grid value, and each draw's bounds, is
 read and checked by `with_settings` on the base; a point's config is then
-assembled from those typed values by `with_values` (the same keys, the same
-check, without a YAML round trip per point). A grid whose values are only
-valid together (``time_step`` with ``control_period``) is read combination by
-combination instead. Each point's config is also resolved against its
-scenario, so a bad design is refused, one line, before anything runs.
+assembled from those typed values by `with_values` (the same keys, default
+markers and check, without a YAML round trip of about 20 ms per point). An
+axis of floats (``LO:HI:N``) whose first value the parser keeps as that float
+is a float field: its other values are taken as they are and checked with
+their points. A grid whose values are only valid together (``time_step``
+with ``control_period``) is read combination by combination instead. Each
+point's config is also resolved against its scenario, so a bad design is
+refused, one line, before anything runs.
 """
 
 from __future__ import annotations
@@ -232,9 +235,9 @@ class Design:
 
 def _whole(flag: str, value, minimum: int):
     """Refuses a `value` of `flag` that is no whole number >= `minimum`."""
-    if isinstance(value, bool) or not isinstance(value, int | float) or int(value) != value:
-        raise InputError(f"{flag} must be a whole number >= {minimum}, got {value!r}")
-    if value < minimum:
+    number = isinstance(value, int | float) and not isinstance(value, bool)
+    whole = number and math.isfinite(value) and value == int(value)
+    if not whole or value < minimum:
         raise InputError(f"{flag} must be a whole number >= {minimum}, got {value!r}")
 
 
@@ -291,15 +294,21 @@ def _typed_grid(base: ScenarioConfig, grid: Sequence[Vary], canonical: dict) -> 
     """Each grid value as the config holds it, read alone on `base` by
     `with_settings`, by axis; None if one is only valid with the others."""
     try:
-        return [
-            [
-                value_at(with_settings(base, {axis.key: value}, "--vary "), canonical[axis.key])
-                for value in axis.values
-            ]
-            for axis in grid
-        ]
+        return [_typed_axis(base, axis, canonical[axis.key]) for axis in grid]
     except InputError:
         return None
+
+
+def _typed_axis(base: ScenarioConfig, axis: Vary, key: str) -> list:
+    """The values of `axis` as the config holds them. An axis of floats
+    (``LO:HI:N``) on a key that holds its first value as that float holds
+    every one so: its values are then checked with each point (`with_values`)."""
+    first, *rest = axis.values
+    typed = value_at(with_settings(base, {axis.key: first}, "--vary "), key)
+    floats = all(type(v) is float for v in axis.values) and type(typed) is float
+    if floats and typed == first and axis.key == key:
+        return list(axis.values)
+    return [typed] + [value_at(with_settings(base, {axis.key: v}, "--vary "), key) for v in rest]
 
 
 def _combination(base, grid, indices, typed: list | None, canonical: dict) -> ScenarioConfig:
@@ -313,7 +322,10 @@ def _combination(base, grid, indices, typed: list | None, canonical: dict) -> Sc
             canonical[axis.key]: typed[a][i]
             for a, (axis, i) in enumerate(zip(grid, indices, strict=True))
         }
-        config = with_values(base, values)
+        try:
+            config = with_values(base, values)
+        except InputError as error:  # a value of a float axis, checked here
+            raise InputError(f"--vary {error}") from None
     resolve(config)
     return config
 

@@ -71,6 +71,7 @@ __all__ = [
     "run",
     "run_point",
     "scheduler_address",
+    "start_fork_server",
     "sweep",
     "value_at",
 ]
@@ -315,12 +316,12 @@ def _connect(address: str, source: str | None, timeout: float):
 def embedded_cluster(workers: int | None = None) -> Iterator[object]:
     """A LocalCluster for sweeps: `workers` processes (default: the cores), one
     thread each, forked from the library's fork server (see the module), the
-    dashboard on a free port if bokeh is installed, Dask's log at errors only;
-    closed afterwards without Dask's shutdown noise."""
+    dashboard on a free port, Dask's log at errors only; closed afterwards
+    without Dask's shutdown noise."""
     import dask
     from distributed import LocalCluster
 
-    with dask.config.set({_METHOD: _fork_server()}):
+    with dask.config.set({_METHOD: start_fork_server()}):
         cluster, interrupted = _started(
             lambda: LocalCluster(
                 n_workers=workers or os.cpu_count() or 1,
@@ -353,11 +354,14 @@ def _started(make: Callable[[], object]) -> tuple[object, bool]:
         signal.signal(signal.SIGINT, previous)
 
 
-def _fork_server() -> str:
-    """Starts multiprocessing's fork server once per process: it imports the
-    library, runs with SIGINT ignored (so do the workers it forks) and with
-    the environment Dask's nanny sets before it starts a worker. Returns the
-    start method for Dask: "forkserver", or "spawn" where there is none."""
+def start_fork_server() -> str:
+    """Starts multiprocessing's fork server for the embedded cluster's workers,
+    once per process and without waiting for it (a caller that knows early
+    that it will start the cluster saves the server's imports, about 1 s): it
+    imports the library, runs with SIGINT ignored (so do the workers it forks)
+    and with the environment Dask's nanny sets before it starts a worker.
+    Returns the start method for Dask: "forkserver", or "spawn" where there
+    is none."""
     if "forkserver" not in multiprocessing.get_all_start_methods():
         return "spawn"
     import dask

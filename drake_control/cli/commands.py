@@ -25,6 +25,7 @@ from drake_control.analysis.sweep import (
     SweepProgress,
     run,
     scheduler_address,
+    start_fork_server,
 )
 from drake_control.cli.arguments import (
     PLOT_FORMATS,
@@ -151,6 +152,8 @@ def _sweep(args) -> int:
             f"--workers is for the embedded cluster; the scheduler at {address} "
             f"({source or '--scheduler'}) runs the points on its own workers"
         )
+    if address is None:
+        start_fork_server()  # its imports overlap the design's checks
     if args.resume and args.csv and Path(args.csv) != Path(args.resume):
         raise UsageError("--resume FILE appends to FILE: leave out --csv")
     if args.resume and not (args.name or args.config or args.vary):
@@ -173,11 +176,7 @@ def _sweep(args) -> int:
             connect_timeout=args.connect_timeout,
             results=results,
             progress=None if args.quiet else _sweep_progress,
-            on_cluster=lambda client: (
-                print(f"Dask dashboard: {client.dashboard_link}", flush=True)
-                if "dashboard" in client.scheduler_info().get("services", {})
-                else None
-            ),
+            on_cluster=lambda client: print(f"Dask dashboard: {client.dashboard_link}", flush=True),
         )
     except (SchedulerLost, SweepInterrupted) as stop:
         lost = isinstance(stop, SchedulerLost)
