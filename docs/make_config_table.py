@@ -2,15 +2,17 @@
 every key of a ScenarioConfig with its default and its field's docstring, then
 today's flat keys and the nested keys they stand for.
 
-`python docs/make_config_table.py`
+`python docs/make_config_table.py` (`--metrics`: the metrics table)
 """
 
 import ast
 import dataclasses
 import inspect
+import sys
 import textwrap
+import typing
 
-from drake_control.scenarios.config import CONFIG_SECTIONS, ScenarioConfig
+from drake_control.scenarios.config import ScenarioConfig
 from drake_control.scenarios.keys import ALIASES, _walk
 
 
@@ -39,14 +41,21 @@ def default(kind, name: str) -> str:
     return ""
 
 
+def section_kind(key: str):
+    """The dataclass of the section `key` ("" the config; None: a pydrake struct)."""
+    kind = ScenarioConfig
+    for name in filter(None, key.split(".")):
+        kind = typing.get_type_hints(kind).get(name) if dataclasses.is_dataclass(kind) else None
+    return kind if dataclasses.is_dataclass(kind) else None
+
+
 def rows() -> list[str]:
-    kinds = {"": ScenarioConfig, **{f"{name}.": kind for name, kind in CONFIG_SECTIONS.items()}}
     out = []
     for key, section in _walk(ScenarioConfig):
         prefix, _, name = key.rpartition(".")
-        kind = kinds.get(f"{prefix}." if prefix else "")
+        kind = section_kind(prefix)
         if section:
-            doc = inspect.getdoc(CONFIG_SECTIONS[key]) if key in CONFIG_SECTIONS else ""
+            doc = inspect.getdoc(section_kind(key)) or "" if section_kind(key) else ""
             if key.startswith("simulation."):
                 struct = type(getattr(ScenarioConfig().simulation, name)).__name__
                 doc = f"Drake's `{struct}` (its own fields)"
@@ -58,7 +67,17 @@ def rows() -> list[str]:
     return out
 
 
+def metric_rows() -> list[str]:
+    """The metrics table (`drake_control.scenarios.results.METRICS`)."""
+    from drake_control.scenarios.results import METRICS
+
+    return ["| metric | meaning |", "|---|---|"] + [f"| `{k}` | {v} |" for k, v in METRICS.items()]
+
+
 def main():
+    if sys.argv[1:] == ["--metrics"]:
+        print("\n".join(metric_rows()))
+        return
     print("| key | default | meaning |\n|---|---|---|")
     print("\n".join(rows()))
     print("\n| today's flat key | the key it stands for |\n|---|---|")

@@ -14,8 +14,6 @@ def _controller_model(robot: str, payload_mass: float = 0.0):
     return make_controller_model(robot, payload_mass=payload_mass)
 
 
-
-
 @pytest.fixture(name="controller_model", scope="session")
 def _controller_model_fixture():
     """controller_model(robot, payload_mass=0.0): the controller's model, one per session."""

@@ -17,7 +17,7 @@ from drake_control.analysis.linearize import (
     linearize,
     operating_point,
 )
-from drake_control.analysis.predictions import _elastic_normal_force
+from drake_control.analysis.predictions import elastic_normal_force
 from drake_control.scenarios.results import CHATTER_TOLERANCE
 
 OLD_DEFAULT = dict(admittance_mass=2.0, admittance_damping=300.0)
@@ -156,7 +156,9 @@ def test_the_contact_stiffness_integrates_the_steady_force(robot):
     scenario = build_scenario(config)
     context = operating_point(scenario, 2.5).get_context()
     plant_context = scenario.plant.GetMyContextFromRoot(context)
-    assert _elastic_normal_force(scenario.plant, plant_context) == pytest.approx(10.0, rel=0.01)
+    normal = scenario.config.wall.unit_normal
+    force = elastic_normal_force(scenario.plant, plant_context, normal)
+    assert force == pytest.approx(10.0, rel=0.01)
     assert linearize(scenario).contact_stiffness > 1e3
 
 

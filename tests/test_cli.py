@@ -97,7 +97,7 @@ def test_analyze_refuses_an_operating_time_outside_the_run(capsys):
 def test_a_chattering_run_is_reported_with_its_frequency(tmp_path, capsys):
     config = tmp_path / "light.yaml"
     config.write_text(
-        "controller: force-direct\nreference: press\nduration: 1.5\nforce_reference: 25.0\n"
+        "controller: force-direct\nreference: press\nduration: 2.5\nforce_reference: 25.0\n"
         "admittance_mass: 2.0\nadmittance_damping: 300.0\n"
     )
     assert main(["run", "--config", str(config), "--no-meshcat", "--quiet"]) == 0

@@ -110,12 +110,21 @@ def test_wrist_sensor_matches_ground_truth_and_reads_positive_when_pushing(robot
     measured, truth = _steady(result, signal="force_measured"), _steady(result)
     assert measured > 0 and truth > 0, "pushing into the wall (+x) reads positive"
     assert abs(measured - truth) < 0.03 * truth, f"sensor {measured:.4f} N vs contact {truth:.4f} N"
-    # In free space (before contact) the sensor reads zero: the tool's weight
-    # is removed. (Over the first 20 ms it reads the tool's inertia, m a, as
-    # the admittance starts the approach at 5 m/s^2: the model neglects it.)
-    free = (result.t > 0.05) & (result.t < 0.2)
+    # In free space (before contact) the sensor reads no weight (the tool's is
+    # removed) and only the tool's inertia: the flange pushes its 0.3 kg at
+    # the acceleration a of the approach, m a.
+    free = (result.t > 0.05) & (result.t < result.metrics["time_to_contact_s"] - 0.01)
     assert np.abs(result.force_contact[free]).max() == 0.0
-    assert np.abs(result.force_measured[free]).max() < 0.05
+    t, position = result.t, result.along_normal(result.x)
+    acceleration = np.gradient(np.gradient(position, t), t)
+    # Over 10 ms (the acceleration steps in a sample, which the sensor reports a
+    # sample later): the reading is that inertia within 0.05 N (the tool also
+    # turns a little; the acceleration is a finite difference).
+    mean = np.ones(10) / 10
+    inertia = np.convolve(0.3 * acceleration[free], mean, "valid")
+    reading = np.convolve(result.force_measured[free, 0], mean, "valid")
+    assert np.abs(reading - inertia).max() < 0.05
+    assert np.abs(result.force_measured[free, 1:]).max() < 0.05
 
 
 @pytest.mark.slow
@@ -285,8 +294,9 @@ def test_continuous_admittance_gives_the_same_force():
 def test_tare_removes_an_unmodelled_payload_from_the_reading():
     """A 0.5 kg payload at the tip lies outside the sensor's tool model: the
     tool holds it up, so the sensor reads the force the tool exerts on it,
-    +m g = 4.9 N along z. Zeroing the sensor at 0.1 s, in free space, removes
-    that, and the force along x is still held."""
+    +m g = 4.9 N along z. Zeroing the sensor at 0.1 s, in free space (the
+    approach waits for it, at rest), removes that, and the force along x is
+    still held."""
     base = dict(robot="planar2", payload_mass=0.5, duration=2.5)
     plain = simulate(load_scenario("force-direct", **base))
     tared = simulate(load_scenario("force-direct", sensor_tare_time=0.1, **base))
@@ -294,7 +304,8 @@ def test_tare_removes_an_unmodelled_payload_from_the_reading():
     z = plain.axes.index("z")
     assert plain.force_measured[free, z].mean() == pytest.approx(0.5 * 9.81, rel=0.01)
     assert abs(tared.force_measured[free, z].mean()) < 0.05
-    assert abs(_steady(tared) - 10.0) < 0.2
+    # Within 2.5 %: the payload's weight turns with the tool after the tare.
+    assert abs(_steady(tared) - 10.0) < 0.25
 
 
 @pytest.mark.slow

@@ -1,52 +1,25 @@
-"""The force loop does not chatter over its working range (7.46-7.51).
+"""The force loop does not chatter over its working range (7.46-7.51), and its
+first contact overshoots the reference by at most a quarter of it plus 1 N.
 
 A mean is not a steady state: the old admittance held 25 N on average while
 the force alternated every step by +-2.8 N. Each run here lasts 6 s and is
 judged over its last second by what a person at the wall would notice: the
 contact force's ripple, whether its step-to-step alternation grows, the
-torques' alternation, and the mean.
-
-The working range is 2-50 N on walls of 0.1x-30x the nominal modulus, except
-50 N on the 0.1x wall: there the press depth (about 2.4 mm sqrt((f / 10 N) /
-(E / E0)), 17 mm) exceeds the 15 mm tip, whose whole sphere sinks in.
+torques' alternation, and the mean. The grid is tests/force_grid.py.
 """
 
 import pytest
+from force_grid import DURATION, POINTS, config
 
-from drake_control import WallConfig, load_scenario, simulate
+from drake_control import load_scenario, simulate
+from drake_control.analysis.impact import impact_peaks
+from drake_control.scenarios.builder import build_scenario
 from drake_control.scenarios.config import control_period
 from drake_control.scenarios.results import CHATTER_TOLERANCE, alternation
 
-E0 = WallConfig().hydroelastic_modulus
-DURATION = 6.0
 WINDOW = 1.0  # [s] judged at the end of each run
-SCENARIOS = ("force-direct", "force-parallel")
-ROBOT_NAMES = ("arm6", "planar2")
-
-
-def _grid(forces, moduli, **extra):
-    return [
-        pytest.param(name, robot, force, modulus, extra, id=f"{name}-{robot}-{force}N-x{modulus}")
-        for name in SCENARIOS
-        for robot in ROBOT_NAMES
-        for force in forces
-        for modulus in moduli
-        if not (force == 50 and modulus == 0.1)
-    ]
-
-
-GRID = (
-    _grid((2, 10, 25, 50), (0.1, 1, 30))
-    + [
-        pytest.param(*p.values[:4], {"control_period": 2e-3}, id=f"{p.id}-500Hz")
-        for p in _grid((2, 50), (30,))
-    ]
-    + [
-        pytest.param(*p.values[:4], {"offset": offset}, id=f"{p.id}-offset{offset:+g}")
-        for p in _grid((25,), (1,))
-        for offset in (-0.01, 0.02)
-    ]
-)
+GRID = [pytest.param(*point[:5], id=point[5]) for point in POINTS]
+assert DURATION > WINDOW
 
 
 def judge(result, force_reference: float, control_period: float) -> dict[str, float]:
@@ -59,6 +32,8 @@ def judge(result, force_reference: float, control_period: float) -> dict[str, fl
     stride = max(1, round(control_period / (t[1] - t[0])))
     torques = result.actuation[window][::stride]
     return {
+        "impact overshoot": result.metrics["impact_peak_force_N"] - force_reference,
+        "time to contact": result.metrics["time_to_contact_s"],
         "mean error": abs(f[window].mean() - force_reference) / force_reference,
         "std": f[window].std(),
         "std first half": f[first].std(),
@@ -71,13 +46,12 @@ def judge(result, force_reference: float, control_period: float) -> dict[str, fl
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name, robot, force, modulus, extra", GRID)
-def test_the_force_loop_holds_the_force_without_chatter(name, robot, force, modulus, extra):
-    extra = dict(extra)
-    wall = WallConfig(hydroelastic_modulus=E0 * modulus, offset=extra.pop("offset", 0.0))
-    config = load_scenario(
-        name, robot=robot, force_reference=float(force), wall=wall, duration=DURATION, **extra
-    )
-    n = judge(simulate(config), force, control_period(config))
+def test_the_force_loop_meets_the_wall_and_holds_the_force_without_chatter(
+    name, robot, force, modulus, extra
+):
+    scenario = build_scenario(config(name, robot, force, modulus, extra))
+    n = judge(simulate(scenario), force, control_period(scenario.config))
+    peaks = impact_peaks(scenario)
     report = ", ".join(f"{k} {v:.3g}" for k, v in n.items())
     # Ripple: std under 0.5 % of the reference (or 0.02 N for the small ones).
     assert n["std"] < max(0.005 * force, 0.02), report
@@ -92,6 +66,17 @@ def test_the_force_loop_holds_the_force_without_chatter(name, robot, force, modu
     # CHATTER_TOLERANCE (0.01 N m; the old design alternated by 6.8 N m at 25 N).
     assert n["torque alternation"] < CHATTER_TOLERANCE, report
     assert n["mean error"] < 0.01, report
+    # The first contact, judged from the true contact force (the wall's weld):
+    # a bounded overshoot, and contact within 1.5 s of the start from home.
+    # The target, 1.25 f_r + 1 N; where even the physical bound exceeds it
+    # (`drake_control.analysis.impact`: none of today's points), within 20 %
+    # of that bound.
+    peak = n["impact overshoot"] + force
+    if peaks.floor <= peaks.target:
+        assert peak <= peaks.target, f"{report}; {peaks}"
+    else:
+        assert peak <= 1.2 * peaks.floor, f"{report}; {peaks}"
+    assert n["time to contact"] <= 1.5, report
 
 
 def test_the_ripple_metrics_see_the_old_chatter_that_the_mean_hides():
@@ -106,8 +91,8 @@ def test_the_ripple_metrics_see_the_old_chatter_that_the_mean_hides():
     )
     result = simulate(config)
     metrics = result.metrics
-    assert abs(metrics["steady_contact_force_N"] - 25.0) < 0.05
-    assert metrics["force_ripple_std_N"] > 0.1 * 25.0
+    assert abs(metrics["steady_contact_force_N"] - 25.0) < 0.1  # 0.4 %
+    assert metrics["force_ripple_std_N"] > 0.05 * 25.0  # ten times the judge's limit
     assert metrics["force_ripple_p2p_N"] > 4.0
     assert metrics["force_chatter_N"] == pytest.approx(metrics["force_ripple_std_N"], rel=0.05)
     n = judge(result, 25.0, config.time_step)

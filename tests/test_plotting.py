@@ -125,8 +125,8 @@ def test_force_result_plots_measured_desired_and_true_force(results, tmp_path):
     # What the plot shows at the end: the true force within 5 % of the 10 N reference.
     assert true.get_ydata()[-1] == pytest.approx(10.0, rel=0.05)
     tangent = panels["Tangential tracking error (pose trajectory x_d)"]
-    (z_error,) = tangent.get_lines()
-    assert z_error.get_label() == "z" and "[mm]" in tangent.get_ylabel()
+    (z_error,) = tangent.get_lines()  # along z_S = z, the planar arm's one face axis
+    assert z_error.get_label() == "z_S" and "[mm]" in tangent.get_ylabel()
     np.testing.assert_allclose(
         z_error.get_ydata(), 1e3 * (result.x_trajectory[:, 1] - result.x[:, 1])
     )

@@ -26,7 +26,13 @@ import numpy as np
 from pydrake.systems.analysis import InitializeParams, Simulator
 from pydrake.systems.framework import Context, Diagram
 
-from drake_control.analysis.predictions import Prediction, contact_stiffness, predictions
+from drake_control.analysis.predictions import (
+    Prediction,
+    contact_stiffness,
+    force_bandwidth,
+    predictions,
+    surface_following,
+)
 from drake_control.errors import InputError
 from drake_control.scenarios.builder import Scenario, build_scenario
 from drake_control.scenarios.config import ScenarioConfig, control_period
@@ -75,7 +81,8 @@ class Linearization:
     contact_stiffness: float | None = None
     """k_e, the contact's elastic stiffness along the wall's normal [N/m]."""
     held_states: list[str] = dataclasses.field(default_factory=list)
-    """States the step map holds constant (left out of the eigenvalues)."""
+    """States the loop does not drive: held constants, references (left out
+    of the eigenvalues; `_moving_states`)."""
     chatter_amplitude: np.ndarray | None = None
     """Where the simulation at `time` alternates every period (a period-2
     orbit), half the difference of its two states; the linearization is
@@ -83,6 +90,23 @@ class Linearization:
     null_space: np.ndarray | None = None
     """Per eigenvalue, whether its mode is a self-motion (`Mode.null_space`);
     None where the arm is not redundant."""
+    admittance: tuple[float, float] | None = None
+    """(B_c, F_c) of the admittance's normal axis, in force scenarios."""
+
+    @property
+    def force_bandwidth_hz(self) -> float | None:
+        """[Hz] The force loop's bandwidth on the surface (7.48 with k_e:
+        `drake_control.analysis.predictions.force_bandwidth`), in force scenarios."""
+        if self.admittance is None or not self.contact_stiffness:
+            return None
+        return force_bandwidth(*self.admittance, self.contact_stiffness)
+
+    def surface_following(self, frequency: float) -> complex | None:
+        """[N/m] The force error per displacement of a face moving at
+        `frequency` [Hz] (`drake_control.analysis.predictions.surface_following`)."""
+        if self.admittance is None or not self.contact_stiffness:
+            return None
+        return surface_following(*self.admittance, self.contact_stiffness, frequency)
 
     @property
     def spectral_radius(self) -> float:
@@ -234,8 +258,8 @@ def linearize(
     A = jacobian(z)
     orbit = _period_two_amplitude(z, step)
     if orbit is not None:
-        z, A = _fixed_point(z, step(z), step, jacobian, A)
-    moving = _moving_states(A)
+        z, A = _fixed_point(z, step(z), step, jacobian, A, state.names)
+    moving = _moving_states(A, state.names)
     eigenvalues, vectors = np.linalg.eig(A[np.ix_(moving, moving)])
     eigenvectors = np.zeros((z.size, eigenvalues.size), complex)
     eigenvectors[moving] = vectors
@@ -257,7 +281,17 @@ def linearize(
         held_states=[state.names[i] for i in range(z.size) if i not in set(moving)],
         chatter_amplitude=orbit,
         null_space=null_space,
+        admittance=_admittance(scenario),
     )
+
+
+def _admittance(scenario: Scenario) -> tuple[float, float] | None:
+    """(B_c, F_c) of the admittance's normal axis, or None without one."""
+    admittance = scenario.admittance
+    if admittance is None:
+        return None
+    normal = int(np.flatnonzero(admittance.selection)[0])
+    return float(admittance.mass[normal]), float(admittance.damping[normal])
 
 
 NULL_SPACE_TOLERANCE = 0.05
@@ -335,7 +369,7 @@ def _period_two_amplitude(z0: np.ndarray, step) -> np.ndarray | None:
     return (z1 - z0) / 2
 
 
-def _fixed_point(z0, z1, step, jacobian, A, iterations: int = 4):
+def _fixed_point(z0, z1, step, jacobian, A, names, iterations: int = 4):
     """Returns the fixed point z = step(z) at the centre of the period-2 orbit
     through z0 and z1 (Newton's method from its midpoint, over the moving
     states), and the Jacobian there. The one-period Jacobian at a point of
@@ -344,7 +378,7 @@ def _fixed_point(z0, z1, step, jacobian, A, iterations: int = 4):
     z = (z0 + z1) / 2
     for _ in range(iterations):
         A = jacobian(z)
-        moving = _moving_states(A)
+        moving = _moving_states(A, names)
         residual = step(z) - z
         M = A[np.ix_(moving, moving)] - np.eye(len(moving))
         z[moving] -= np.linalg.lstsq(M, residual[moving], rcond=None)[0]
@@ -368,27 +402,24 @@ def _participation(A: np.ndarray, eigenvalues: np.ndarray, right: np.ndarray) ->
     return out
 
 
-def _moving_states(A: np.ndarray, tolerance: float = 1e-9) -> list[int]:
-    """Returns the states that the step map moves: all but those it holds.
+def _moving_states(A: np.ndarray, names: list[str], tolerance: float = 1e-12) -> list[int]:
+    """Returns the loop's states: the plant's, and every state that depends
+    on them through A (directly or through others).
 
-    A held state keeps its value whatever the others do (its row of A is a
-    unit row, once the other held states are taken out): a tare, an axis
-    the admittance does not control. Each adds an eigenvalue of exactly 1
-    that says nothing of the loop; the loop's eigenvalues are those of A
-    over the moving states (A is block triangular in that split).
+    The rest the loop does not drive: a tare, an axis the admittance does
+    not control, the approach's reference at rest in contact. A is block
+    triangular in that split (no loop state enters their rows), so their
+    eigenvalues (1 for a held value) say nothing of the loop; the loop's
+    eigenvalues are those of A over its own states.
     """
-    moving = list(range(A.shape[0]))
-    changed = True
-    while changed:
-        changed = False
-        for i in list(moving):
-            row = A[i, moving]
-            own = moving.index(i)
-            others = np.delete(row, own)
-            if abs(row[own] - 1.0) < tolerance and np.all(np.abs(others) < tolerance):
-                moving.remove(i)
-                changed = True
-    return moving
+    loop = {i for i, name in enumerate(names) if name.startswith("plant ")}
+    depends = np.abs(A) > tolerance
+    grown = True
+    while grown:
+        driven = set(np.flatnonzero(depends[:, sorted(loop)].any(axis=1)).tolist()) - loop
+        loop |= driven
+        grown = bool(driven)
+    return sorted(loop)
 
 
 def format_report(linearization: Linearization, modes: int = 8) -> str:
@@ -398,7 +429,7 @@ def format_report(linearization: Linearization, modes: int = 8) -> str:
     lin = linearization
     lines = [
         f"operating point: t = {lin.time:.4g} s, step map period {1e3 * lin.period:g} ms, "
-        f"{lin.A.shape[0]} states ({len(lin.held_states)} held constant, left out)",
+        f"{lin.A.shape[0]} states ({len(lin.held_states)} that the loop does not drive, left out)",
         f"spectral radius: {lin.spectral_radius:.6f}",
     ]
     if lin.chatter_amplitude is not None:
@@ -409,6 +440,13 @@ def format_report(linearization: Linearization, modes: int = 8) -> str:
         )
     if lin.contact_stiffness is not None:
         lines.append(f"contact stiffness: {lin.contact_stiffness:.4g} N/m")
+    if lin.force_bandwidth_hz is not None:
+        error = abs(lin.surface_following(1.0)) * 1e-3
+        lines.append(
+            f"force loop on the surface (7.48 with k_e): bandwidth {lin.force_bandwidth_hz:.3g} Hz;"
+            f" a face moving +-1 mm along its normal at 1 Hz leaves a force error of "
+            f"+-{error:.3g} N"
+        )
     lines.append(f"dominant modes (of {len(lin.modes())}):")
     lines.append("      |z|   eigenvalue               f [Hz]   damping  states")
     for mode in lin.modes(modes):

@@ -15,6 +15,7 @@ import numpy as np
 from pydrake.geometry import HydroelasticContactRepresentation
 from pydrake.systems.framework import Context
 
+from drake_control.kinematics.task_space import in_task_axes
 from drake_control.scenarios.builder import Scenario
 
 
@@ -30,31 +31,31 @@ class Prediction:
 
 def contact_stiffness(scenario: Scenario, context: Context, delta: float = 1e-4) -> float:
     """Returns k_e = d f / d x [N/m], the hydroelastic contact's elastic
-    stiffness along the wall's normal at the tool tip's position in `context`.
+    stiffness along the wall's normal n at the tool tip's position in `context`.
 
     The elastic normal force is the integral of the pressure over the
-    contact surfaces (SceneGraph's, in polygons); it is differenced over a
-    motion of the tool by +-`delta` along x (joint motion J^+ e_x).
+    contact surfaces (SceneGraph's, in polygons), along n; it is differenced
+    over a motion of the tool by +-`delta` along n (joint motion J^+ n).
     """
     plant, instance, task = scenario.plant, scenario.robot_instance, scenario.task
+    normal = scenario.config.wall.unit_normal
     root = context.Clone()
     plant_context = plant.GetMyMutableContextFromRoot(root)
     q = plant.GetPositions(plant_context, instance)
     model_context = task.model.CreateDefaultContext()
     task.model.SetPositions(model_context, q)
-    direction = np.zeros(task.num_axes)
-    direction[task.axes.index("x")] = 1.0
+    direction = in_task_axes(task.axes, normal)
     dq = np.linalg.lstsq(task.jacobian(model_context), direction, rcond=None)[0]
     forces = []
     for sign in (1.0, -1.0):
         plant.SetPositions(plant_context, instance, q + sign * delta * dq)
-        forces.append(_elastic_normal_force(plant, plant_context))
+        forces.append(elastic_normal_force(plant, plant_context, normal))
     return float((forces[0] - forces[1]) / (2 * delta))
 
 
-def _elastic_normal_force(plant, plant_context) -> float:
-    """The magnitude of the x component of every hydroelastic contact
-    surface's elastic force, summed [N]."""
+def elastic_normal_force(plant, plant_context, normal: np.ndarray) -> float:
+    """The magnitude of the component along `normal` of every hydroelastic
+    contact surface's elastic force, summed [N]."""
     query = plant.get_geometry_query_input_port().Eval(plant_context)
     total = 0.0
     for surface in query.ComputeContactSurfaces(HydroelasticContactRepresentation.kPolygon):
@@ -62,7 +63,8 @@ def _elastic_normal_force(plant, plant_context) -> float:
         force = 0.0
         for f in range(mesh.num_faces()):
             centroid = mesh.element_centroid(f)
-            force += mesh.area(f) * pressure.EvaluateCartesian(f, centroid) * mesh.face_normal(f)[0]
+            along = mesh.face_normal(f) @ normal
+            force += mesh.area(f) * pressure.EvaluateCartesian(f, centroid) * along
         total += abs(force)
     return total
 
@@ -94,9 +96,8 @@ def predictions(scenario: Scenario, period: float, stiffness: float | None) -> l
             )
     if family == "force":
         admittance = scenario.admittance
-        normal = scenario.task.axes.index("x")
-        mass = float(admittance.mass[normal])
-        damping = float(admittance.damping[normal])
+        normal = int(np.flatnonzero(admittance.selection)[0])  # its slot in the surface frame
+        mass, damping = float(admittance.mass[normal]), float(admittance.damping[normal])
         out.append(
             Prediction(
                 f"7.48 admittance: -F_c/B_c = -{damping / mass:g} 1/s",
@@ -118,3 +119,27 @@ def _family(scenario: Scenario) -> str:
     if scenario.sensor is not None:
         return "force"
     return scenario.config.controller
+
+
+def surface_following(mass: float, damping: float, stiffness: float, frequency: float) -> complex:
+    """The force error per displacement of a face moving along its normal at
+    `frequency` [Hz], [N/m]: with the admittance (7.48) on the surface, B_c
+    x'' + F_c x' = f_r - f and f = k_e (x - s), the error f - f_r follows the
+    face's displacement s as -k_e (B_c s^2 + F_c s) / (B_c s^2 + F_c s + k_e)
+    at s = j 2 pi `frequency` (the tool following its reference)."""
+    s = 2j * np.pi * frequency
+    loop = mass * s**2 + damping * s
+    return complex(-stiffness * loop / (loop + stiffness))
+
+
+def force_bandwidth(mass: float, damping: float, stiffness: float) -> float:
+    """[Hz] Where the tool's following of a moving face (7.48 on the surface,
+    k_e / (B_c s^2 + F_c s + k_e)) falls to 1/sqrt(2): the force loop's bandwidth."""
+    low, high = 0.0, 1.0
+    while abs(stiffness + surface_following(mass, damping, stiffness, high)) / stiffness > 0.5**0.5:
+        high *= 2.0
+    for _ in range(60):
+        middle = 0.5 * (low + high)
+        follows = abs(stiffness + surface_following(mass, damping, stiffness, middle)) / stiffness
+        low, high = (middle, high) if follows > 0.5**0.5 else (low, middle)
+    return 0.5 * (low + high)

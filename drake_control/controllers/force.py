@@ -3,7 +3,10 @@
 The wrist sensor lives in `drake_control.sensors.wrist` (imported here too).
 
 Sign convention: a task force f is what the tool exerts on the environment
-(pushing into the wall gives +x), dual to the pose x (see `TaskSpace.task_force`).
+(pushing into the default wall gives +x), dual to the pose x (see
+`TaskSpace.task_force`). The scenarios run the admittance in the surface
+frame S (`TaskSpace.surface_transform`): its normal axis is the face's
+normal n, whatever the face's orientation.
 
 Stability of the force loop (measured with `drake_control.analysis.linearize`)
 --------------------------------------------------------------------
@@ -17,27 +20,27 @@ contact:
   (7.40) multiplies it by the arm's task-space inertia
   ``Lambda = (J B^-1 J^T)^-1``; 7.46 adds ``J^T f``. A change df of the
   measured force changes the force the arm applies at the tip by
-  ``(1 - Lambda_xx / B_c) df`` along the normal. The tip is held by the
+  ``(1 - Lambda_nn / B_c) df`` along the normal. The tip is held by the
   wall and, sideways, by sticking friction, so a fraction rho of an applied
   change becomes contact force within the same step instead of motion (on
   arm6 at 10 N, rho = 0.22; 0.003 without friction) and the sensor reports
   it one step later. The loop gain per step is about
-  ``-rho (Lambda_xx / B_c - 1)``: past -1 the force alternates every step
+  ``-rho (Lambda_nn / B_c - 1)``: past -1 the force alternates every step
   (an eigenvalue beyond -1, period-2 chatter at 1 / (2T)). The geared arm6
-  has Lambda_xx = 15 kg along x: the old virtual mass B_c = 2 kg gave
+  has Lambda_nn = 15 kg along the default wall's normal: the old virtual mass B_c = 2 kg gave
   -0.22 x 6.4 = -1.4 (the whole loop's eigenvalue -1.02 at 10 N, -2.17 at
   25 N, at the centre of the orbit the simulation settles on); the
-  planar arm (Lambda_xx = 1.6 kg < 2) did not chatter. rho grows with the
+  planar arm (Lambda_nn = 1.6 kg < 2) did not chatter. rho grows with the
   press (the hydroelastic stiffness grows with depth, sticking holds
   harder), which is why 25 N chattered first; a 5 ms low-pass hid it by
   attenuating the loop at 500 Hz tenfold; F_c is not on this path.
-  Condition: ``rho |Lambda_xx / B_c - 1| < 1``, met for any wall (rho <= 1)
-  by ``B_c >= Lambda_xx / 2``.
+  Condition: ``rho |Lambda_nn / B_c - 1| < 1``, met for any wall (rho <= 1)
+  by ``B_c >= Lambda_nn / 2``.
 * The damper path, the force loop itself: ``F_c x'_c = f~`` integrates the
   force error, so on a wall of stiffness k_e (``dF/dx``) with one step of
   delay the loop gain ``g = k_e T / F_c`` must stay below 1.
 
-The scenarios' design (`scenario.admittance_parameters`): B_c = Lambda_xx of
+The scenarios' design (`scenario.admittance_parameters`): B_c = Lambda_nn of
 the controller's model at the start pose, which cancels the inertia path on
 the normal axis (the measured force then reaches the torques only through
 x_c), and F_c = max(|f_r|, 1 N) / v with v = 0.03 m/s, the free-space
@@ -48,22 +51,18 @@ nominal modulus, g stays below 0.3 at T = 2 ms. The cost in force bandwidth:
 on arm6 at 10 N on the nominal wall the loop is 14.7 s^2 + 333 s + 8456
 (3.8 Hz, damping ratio 0.47) where the old 2 s^2 + 300 s + 8456 had an
 overdamped dominant pole at 31 rad/s (4.9 Hz); the free-space admittance
-pole F_c / B_c drops from 150 to 23 1/s, so the approach reaches its speed
-in about 45 ms instead of 7 ms.
+pole F_c / B_c drops from 150 to 23 1/s (the approach no longer rides on
+the admittance: below).
 
-The start: the scenarios used to begin with the full force error in free
-space, so the admittance started at x''_c = f_r / B_c (5 m/s^2) and inverse
-dynamics jumped the torques by +11 / -22 N m in the first step, while the
-sensor read the tool's inertia m a (1.5 N) as force. Now the force reference
-rises from zero over 0.3 s (minimum jerk) and the sensor starts from the
-reading of the tool at rest: the run starts in equilibrium.
+The start and the first contact: the scenarios used to begin with the full
+force error in free space, so the admittance started at x''_c = f_r / B_c
+(5 m/s^2), and it reached the wall at the approach speed with the virtual
+mass B_c, overshooting a light touch on a hard wall ninefold. Now
+`drake_control.controllers.approach.ContactApproach` moves the reference to
+the surface and brakes it on contact while the admittance rests, then
+hands the force reference over (a minimum-jerk rise from the force at
+contact to f_r); the sensor starts from the reading of the tool at rest.
 
-Timing: a discrete plant's sampled output ports (Drake's default) are
-updated by an unrestricted update that runs before the discrete updates
-of the same time, so a discrete system (the admittance) read a force one
-step fresher than a stateless one (the controller). The scenarios use live
-output ports and the sensor holds the one-step-old reading in its own
-state: every system reads the same sample, and the delay is numeric state.
 """
 
 from __future__ import annotations

@@ -44,6 +44,16 @@ def unit_gains(size: int, natural_frequency: float, damping_ratio: float = 1.0):
     )
 
 
+def task_inertia_matrix(task, q) -> np.ndarray:
+    """Returns Lambda = (J B^-1 J^T)^-1 (m x m) at configuration `q`: the
+    task-space (operational) inertia [kg, kg m^2]."""
+    model = task.model
+    context = model.CreateDefaultContext()
+    model.SetPositions(context, np.asarray(q, dtype=float))
+    J = task.jacobian(context)
+    return np.linalg.inv(J @ np.linalg.solve(model.CalcMassMatrix(context), J.T))
+
+
 def task_inertia(task, q, inertia: str = "apparent") -> np.ndarray:
     """Returns an inertia m_i of each task axis at configuration `q` [kg, kg m^2].
 

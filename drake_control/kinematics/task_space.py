@@ -48,6 +48,12 @@ def check_axes(axes: Sequence[str]) -> tuple[str, ...]:
     return axes
 
 
+def in_task_axes(axes: Sequence[str], vector) -> np.ndarray:
+    """A world vector (3,) as a task vector of `axes`: its x, y, z components in
+    their slots, zero in the angle slots."""
+    return np.array([vector["xyz".index(a)] if a in ("x", "y", "z") else 0.0 for a in axes])
+
+
 def angles_from_rotation(R: RotationMatrix | np.ndarray, tolerance: float = 1e-6) -> np.ndarray:
     """Returns [phi, theta, psi] such that R = Rz(phi) Ry(theta) Rx(psi).
 
@@ -341,6 +347,31 @@ class TaskSpace:
         else:
             f = np.array(force_W, dtype=float)
         return f[self._rows] if self._selects else f
+
+    def surface_transform(self, R_WS: np.ndarray) -> np.ndarray:
+        """Returns T (m x m), a task vector (a pose offset, a velocity, a task
+        force) in the surface frame S: its position rows become the components
+        along the axes of S that span the task's position axes, in their
+        slots, the normal x_S = R_WS[:, 0] first; its angle rows stay. T is
+        orthogonal (T^-1 = T^T); T = I for S = world.
+
+        Raises InputError if the task's position axes span no normal and its
+        tangents (a planar task whose plane does not hold the normal)."""
+        R_WS = np.asarray(R_WS, dtype=float)
+        positions = [i for i, axis in enumerate(self.axes) if axis in ("x", "y", "z")]
+        world = [AXES.index(self.axes[i]) for i in positions]
+        outside = [k for k in range(3) if k not in world]
+        spanned = [c for c in range(3) if np.allclose(R_WS[outside, c], 0.0, atol=1e-9)]
+        if 0 not in spanned or len(spanned) != len(positions):
+            raise InputError(
+                f"the surface's normal {np.round(R_WS[:, 0], 6).tolist()} does not lie in the "
+                f"span of the task's position axes {[self.axes[i] for i in positions]}; choose "
+                f"a normal in it, or task axes that hold it"
+            )
+        T = np.eye(self.num_axes)
+        for slot, column in zip(positions, spanned, strict=True):
+            T[slot, positions] = R_WS[world, column]
+        return T
 
     # -- Operations on pose vectors -----------------------------------------
 

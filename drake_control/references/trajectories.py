@@ -112,6 +112,22 @@ def _piecewise_polynomial(pieces) -> PiecewisePolynomial:
     )
 
 
+def rest_to_rest(breaks, values) -> PiecewisePolynomial:
+    """Returns the scalar trajectory through `values` at `breaks`: a minimum-jerk
+    move from rest to rest between two different successive values, a hold
+    between equal ones (twice continuously differentiable)."""
+    breaks, values = _vector("breaks", breaks), _vector("values", values)
+    if breaks.size != values.size or breaks.size < 2 or np.any(np.diff(breaks) <= 0):
+        raise InputError("rest_to_rest needs as many values as increasing breaks (2 or more)")
+    pieces = [
+        (t1 - t0, _minimum_jerk_coefficients(np.array([x0]), np.array([x1 - x0]), t1 - t0))
+        for t0, t1, x0, x1 in zip(breaks[:-1], breaks[1:], values[:-1], values[1:], strict=True)
+    ]
+    trajectory = _piecewise_polynomial(pieces)
+    trajectory.shiftRight(breaks[0])
+    return trajectory
+
+
 def minimum_jerk(tau: float) -> tuple[float, float, float]:
     """Returns s, ds/dtau, d2s/dtau2 of 10 tau^3 - 15 tau^4 + 6 tau^5 on [0, 1]."""
     tau = min(max(tau, 0.0), 1.0)

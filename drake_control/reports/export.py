@@ -33,7 +33,11 @@ def csv_columns(result: Result) -> tuple[list[str], np.ndarray]:
     the plots (``q_1 [rad]``), task signals by axis (``x_phi [rad]``), the
     measured and desired task forces by axis, as torques on the angle axes
     (``force_measured_x [N]``, ``torque_measured_phi [N m]``), the contact
-    force on the wall by world axis (``force_contact_x [N]``).
+    force on the wall by world axis (``force_contact_x [N]``); in the force
+    scenarios also in the surface frame S (x_S the wall's normal n, y_S and
+    z_S along its face: `drake_control.robots.wall.surface_frame`), the
+    forces along n (``force_contact_Sn [N]``) and the tangential error
+    x_d - x on y_S and z_S (``tangential_error_Sy [m]``).
     """
     names, columns = [], []
     for signal, values in result.signals().items():
@@ -49,6 +53,10 @@ def csv_columns(result: Result) -> tuple[list[str], np.ndarray]:
                 labels.append(f"{name}_{axis} [{_task_unit(signal, axis)}]")
         elif signal == "force_contact":
             labels = [f"{signal}_{a} [N]" for a in "xyz"]
+        elif signal.endswith("_normal"):
+            labels = [f"{signal.removesuffix('_normal')}_Sn [N]"]
+        elif signal == "tangential_error":
+            labels = [f"{signal}_S{a} [m]" for a in result.face_axes]
         else:
             labels = [f"{signal}_{i + 1} [{_UNITS[signal]}]" for i in range(values.shape[1])]
         names += labels

@@ -52,11 +52,6 @@ def task_error(result: Result, reference: np.ndarray | None = None) -> np.ndarra
     return error
 
 
-def tangential_axes(result: Result) -> list[int]:
-    """Indices of the position axes along the wall (every position axis but x)."""
-    return [i for i, a in enumerate(_axes(result)) if a in ("y", "z")]
-
-
 def _finish(axes, ylabel: str, title: str, legend: bool = True, above: bool = False):
     """Labels a panel; its legend inside (best place), or `above` it, where it
     covers no data (comparisons of several laws)."""
@@ -97,17 +92,24 @@ def _task_error_panels(result: Result, position_ax, angle_ax):
 
 
 def _force_panels(result: Result, force_ax, tangent_ax):
-    axes = _axes(result)
-    normal = axes.index("x") if "x" in axes else 0
-    force_ax.plot(result.t, result.force_contact[:, 0], label="true (contact results)", lw=2.2)
-    force_ax.plot(result.t, result.force_measured[:, normal], "--", label="measured (wrist sensor)")
-    force_ax.plot(result.t, result.force_desired[:, normal], "k:", label="desired f_r")
-    _finish(force_ax, "force on wall, x [N]", "Contact force along the wall normal")
-    reference = result.x_trajectory if result.x_trajectory is not None else result.x_desired
-    error = task_error(result, reference)
-    for i in tangential_axes(result):
-        tangent_ax.plot(result.t, 1e3 * error[:, i], label=axes[i])
-    _finish(tangent_ax, "x_d - x [mm]", "Tangential tracking error (pose trajectory x_d)")
+    surface = result.surface_signals()
+    force_ax.plot(result.t, surface["force_contact_normal"], label="true (contact results)", lw=2.2)
+    force_ax.plot(result.t, surface["force_measured_normal"], "--", label="measured (wrist sensor)")
+    force_ax.plot(result.t, surface["force_desired_normal"], "k:", label="desired f_r")
+    _finish(force_ax, f"force along {_normal(result)} [N]", "Contact force along the wall normal")
+    error = surface.get("tangential_error")
+    if error is not None:
+        for i, axis in enumerate(result.face_axes):
+            tangent_ax.plot(result.t, 1e3 * error[:, i], label=f"{axis}_S")
+    along = ", ".join(f"{axis}_S" for axis in result.face_axes)
+    _finish(
+        tangent_ax, f"x_d - x along {along} [mm]", "Tangential tracking error (pose trajectory x_d)"
+    )
+
+
+def _normal(result: Result) -> str:
+    """n in words: "n = [1, 0, 0]" (rounded)."""
+    return "n = [" + ", ".join(f"{c:.3g}" for c in result.normal + 0.0) + "]"
 
 
 def _actuation_panel(ax, result: Result):
@@ -178,8 +180,12 @@ def plot_result(
     if "force" in axes:
         _force_panels(result, axes["force"], axes["tangent"])
     if "contact" in axes:
-        axes["contact"].plot(result.t, result.force_contact[:, 0], label="true (contact results)")
-        _finish(axes["contact"], "force on wall, x [N]", "Contact force along the wall normal")
+        axes["contact"].plot(result.t, result.force_normal, label="true (contact results)")
+        _finish(
+            axes["contact"],
+            f"force along {_normal(result)} [N]",
+            "Contact force along the wall normal",
+        )
     _actuation_panel(axes["actuation"], result)
     axes["actuation"].set_xlabel("time t [s]")
     if title is None:
@@ -251,16 +257,19 @@ def plot_comparison(
     if force:
         references = set()
         for name, r in force.items():
-            axes["force"].plot(r.t, r.force_contact[:, 0], label=name)
+            surface = r.surface_signals()
+            axes["force"].plot(r.t, surface["force_contact_normal"], label=name)
             reference = r.x_trajectory if r.x_trajectory is not None else r.x_desired
-            error = task_error(r, reference)[:, tangential_axes(r)]
+            error = r.tangential(reference - r.x)
             axes["tangent"].plot(r.t, 1e3 * np.linalg.norm(error, axis=1), label=name)
-            normal = _axes(r).index("x") if "x" in _axes(r) else 0
-            references.add(float(r.force_desired[-1, normal]))
+            references.add(float(surface["force_desired_normal"][-1, 0]))
         for value in sorted(references):
             axes["force"].axhline(value, color="k", ls=":", label=f"f_r = {value:g} N")
-        _finish(axes["force"], "force on wall, x [N]", "Contact force along the wall normal")
-        _finish(axes["tangent"], "|x_d - x| [mm]", "Tangential tracking error norm", legend=False)
+        _finish(axes["force"], "force along n [N]", "Contact force along the wall normal")
+        _finish(
+            axes["tangent"], "|x_d - x| [mm]", "Tangential tracking error norm (along the face)",
+            legend=False,
+        )  # fmt: skip
     axes[panels[-1]].set_xlabel("time t [s]")
     figure.suptitle(title or f"Comparison of {len(results)} control laws")
     return _save(figure, filename)
@@ -337,15 +346,13 @@ def plot_force_ripple(
     figure = Figure(figsize=(_WIDTH, 3 * _PANEL_HEIGHT + 0.6), layout="constrained")
     whole, close, torque = figure.subplots(3, 1)
     for name, r in results.items():
-        (line,) = whole.plot(r.t, r.force_contact[:, 0], label=name, lw=0.8)
+        (line,) = whole.plot(r.t, r.force_normal, label=name, lw=0.8)
         end = r.t >= r.t[-1] - zoom
-        close.plot(r.t[end], r.force_contact[end, 0], ".-", color=line.get_color(), label=name)
+        close.plot(r.t[end], r.force_normal[end], ".-", color=line.get_color(), label=name)
         joint = int(r.metrics.get("chatter_joint", 1)) - 1  # numbered from 1
         torque.plot(r.t[end], r.actuation[end, joint], ".-", color=line.get_color())
-    _finish(whole, "force on wall, x [N]", "Contact force along the wall normal")
-    _finish(
-        close, "force on wall, x [N]", f"The last {1e3 * zoom:g} ms, every sample", legend=False
-    )
+    _finish(whole, "force along n [N]", "Contact force along the wall normal")
+    _finish(close, "force along n [N]", f"The last {1e3 * zoom:g} ms, every sample", legend=False)
     joints = ", ".join(
         f"{name}: joint {int(r.metrics.get('chatter_joint', 1))}" for name, r in results.items()
     )
@@ -487,4 +494,39 @@ def plot_monte_carlo(
         if drawn.min() > 0 and drawn.max() > 100 * drawn.min():  # e.g. loguniform
             axes.set_xscale("log")
     figure.suptitle(title or f"Monte Carlo: {metric}")
+    return _save(figure, filename)
+
+
+def plot_impact_peaks(
+    points: Mapping[str, Mapping[str, float]], filename: str | Path | None = None, title: str = ""
+) -> Figure:
+    """Plots first-contact peaks against their bounds, over the reference.
+
+    Args:
+        points: by label, the `reference` [N] and the measured `peak`
+            (`impact_peak_force_N`), the `design` estimate, the `floor` (the
+            physical bound) and the `target` of
+            `drake_control.analysis.impact.ImpactPeaks` [N].
+        filename: where to write the image; None: only return the figure.
+        title: the figure's title.
+    """
+    if not points:
+        raise InputError("plot_impact_peaks needs at least one point")
+    labels = list(points)
+    x = np.arange(len(labels))
+    figure = Figure(figsize=(_WIDTH, 2 * _PANEL_HEIGHT + 1.6), layout="constrained")
+    axes = figure.subplots()
+
+    def share(key):
+        return np.array([points[k][key] / points[k]["reference"] for k in labels])
+
+    axes.plot(x, share("target"), "_", color="tab:red", ms=14, mew=2, label="target 1.25 f_r + 1 N")
+    axes.plot(x, share("design"), "s", mfc="none", color="tab:blue", label="the design's estimate")
+    axes.plot(x, share("floor"), "_", color="k", ms=10, label="the physical bound")
+    axes.plot(x, share("peak"), "o", color="tab:green", ms=4, label="measured (true contact force)")
+    axes.set_xticks(x, labels, rotation=90, fontsize="x-small")
+    axes.set_xlim(-1, len(labels))
+    axes.set_ylim(top=float(share("target").max()) + 0.3)  # room for the legend
+    _finish(axes, "peak / f_r", "First-contact peak over the reference, per grid point")
+    figure.suptitle(title or "The first contact: measured peaks and their bounds")
     return _save(figure, filename)

@@ -5,6 +5,7 @@ singularity (`derive_setup`).
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +17,10 @@ from drake_control.kinematics.task_space import (
     AXES,
     AngleSingularityError,
     TaskSpace,
+    angles_from_rotation,
     check_axes,
+    in_task_axes,
+    rotation_from_angles,
 )
 from drake_control.robots.models import check_robot
 from drake_control.robots.robot_file import RobotOptions
@@ -29,22 +33,40 @@ from drake_control.robots.setups import (
     STANDARD_REACH,
     RobotSetup,
 )
-from drake_control.robots.wall import DEFAULT_WALL_DISTANCE
+from drake_control.robots.wall import (
+    DEFAULT_NORMAL,
+    DEFAULT_WALL_DISTANCE,
+    face_center,
+    on_face,
+    surface_frame,
+    unit_normal,
+)
 
 
 def robot_setup(
-    robot: str, options: RobotOptions, wall_distance: float | None, model, tip_radius: float
+    robot: str,
+    options: RobotOptions,
+    wall_distance: float | None,
+    model,
+    tip_radius: float,
+    normal=DEFAULT_NORMAL,
 ) -> RobotSetup:
-    """The setup of `robot`: a shipped robot's own, or the one derived for a
-    robot from a file on its controller model `model` (its wall where
-    `wall_distance` is None; `tip_radius` [m] is its tool tip's)."""
+    """The setup of `robot`: a shipped robot's own before the default wall, or
+    the one derived on its controller model `model` (a robot from a file, a
+    face of another `normal`; its wall where `wall_distance` is None;
+    `tip_radius` [m] is its tool tip's)."""
     check_robot(robot)
+    normal = tuple(unit_normal(normal).tolist())
+    default = np.allclose(normal, DEFAULT_NORMAL, rtol=0.0, atol=1e-12)
     if robot in ROBOT_SETUPS:
-        return ROBOT_SETUPS[robot]
-    key = (robot, repr(options), wall_distance, tip_radius)
+        if default:
+            return ROBOT_SETUPS[robot]
+        if not options.task_axes:  # a shipped robot keeps its task axes
+            options = dataclasses.replace(options, task_axes=list(ROBOT_SETUPS[robot].axes))
+    key = (robot, repr(options), wall_distance, tip_radius, normal)
     if key not in _DERIVED:
         _DERIVED[key] = derive_setup(
-            model, options, wall_distance, tip_radius, label=Path(robot).name
+            model, options, wall_distance, tip_radius, label=Path(robot).name, normal=normal
         )
     return _DERIVED[key]
 
@@ -80,19 +102,56 @@ _CANDIDATE_HOMES = 40
 _WORKSPACE_SAMPLES = 20000
 
 
+class _Face:
+    """The face a derived setup faces: its normal n and surface frame S; the
+    task vectors of S (T^T, `TaskSpace.surface_transform`) in which the
+    motions, written for the default wall, are turned to face it; the home
+    orientations with the tool along n."""
+
+    def __init__(self, task: TaskSpace, normal):
+        self.normal = unit_normal(normal)
+        self.default = bool(np.allclose(self.normal, DEFAULT_NORMAL, rtol=0.0, atol=1e-12))
+        R_WS = surface_frame(self.normal)
+        self.to_task = np.eye(task.num_axes) if self.default else task.surface_transform(R_WS).T
+        """Surface-frame task vectors to task vectors (the identity for the default wall)."""
+        positions = [i for i, axis in enumerate(task.axes) if axis in ("x", "y", "z")]
+        if self.default:
+            self.slot = task.axes.index("x") if "x" in task.axes else None
+        else:
+            self.slot = positions[0]
+        """The normal's slot in the surface-frame task vectors (None: no x axis
+        before the default wall)."""
+        self.normal_task = in_task_axes(task.axes, self.normal)
+        self.facings = [
+            tuple(angles_from_rotation(R_WS @ rotation_from_angles(f).matrix()))
+            for f in (_FACING_WALL, _FACING_WALL_ROLLED)
+        ]
+        """(phi, theta, psi) of the tool along n, and rolled by pi about it."""
+
+    def turned(self, motions):
+        """(name, displacement) of `motions` with the displacements turned to face it."""
+        return [(name, self.to_task @ d) for name, d in motions]
+
+
 def derive_setup(
-    model, options, wall_distance: float | None, tip_radius: float, label: str = "the robot"
+    model,
+    options,
+    wall_distance: float | None,
+    tip_radius: float,
+    label: str = "the robot",
+    normal=DEFAULT_NORMAL,
 ) -> RobotSetup:
     """Derives a robot's setup from its controller model: the home pose faces
-    the wall 2.5 cm before it, at the height (y = 0) and on the IK branch,
-    searched from seeded guesses, where the arm is farthest from a
-    singularity (largest smallest singular value of J) and every motion of
-    the scenarios is reachable.
+    the wall of `normal` 2.5 cm before it, on the IK branch where the arm is
+    farthest from a singularity (largest smallest singular value of J) and
+    every motion of the scenarios (turned to face the wall) is reachable.
 
-    An arm that reaches less than STANDARD_REACH gets its scene scaled by
-    its reach: the wall (where `wall_distance` is None) and the motions, and
-    its home heights are searched over its own workspace. Raises InputError
-    saying what could not be reached, and by how far, where nothing fits.
+    Before the default wall a standard-size arm's home is searched at y = 0
+    and the heights `_HOME_HEIGHTS`, from seeded guesses. A smaller arm (its
+    scene scaled by its reach: the wall where `wall_distance` is None, the
+    motions), or a face of another normal, gets the best-conditioned poses
+    of its own workspace that face it. Raises InputError saying what could
+    not be reached, and by how far, where nothing fits.
     """
     n = model.num_positions()
     axes = check_axes(options.task_axes or AXES)
@@ -102,46 +161,26 @@ def derive_setup(
             f"robot_options.task_axes (at most {n} of {', '.join(AXES)})"
         )
     task = TaskSpace(model, axes=axes)
+    face = _Face(task, normal)
     rows = [AXES.index(a) for a in axes]
     workspace = _Workspace(model)
-    scale = min(1.0, workspace.reach / STANDARD_REACH)
     circle = _circle_plane(axes)
     gap = tip_radius + HOME_GAP
-    if options.home_pose or scale == 1.0:  # the standard scene, or the user's home
-        search = _HomeSearch(model, task, _motions(rows, circle, scale), scale < 1.0)
-        distance = DEFAULT_WALL_DISTANCE if wall_distance is None else wall_distance
-        if options.home_pose:
-            homes = [np.asarray(options.home_pose, float)]
-        else:
-            homes = [np.array([distance - gap, 0.0, z, *_FACING_WALL])[rows] for z in _HOME_HEIGHTS]
-        guesses = [np.asarray(options.ik_guess, float)] if options.ik_guess else _guesses(model)
-        best = search.run([(home, guesses) for home in homes])
-        if best is None and not (options.ik_guess or options.home_pose):
-            # From the workspace's samples nearest each home, in either roll.
-            homes += [_rolled(home, axes) for home in homes]
-            pairs = [(home, workspace.nearest(task, home, _NEAREST_GUESSES)) for home in homes]
-            best = search.run(pairs)
-        where = f"at x = {distance:.3g} m (tool tip {HOME_GAP} m before it, y = 0)"
-    else:  # a small arm: the best-conditioned poses of its own workspace that face the wall
-        x_home = None if wall_distance is None else wall_distance - gap
-        pairs = workspace.candidate_homes(task, x_home, label)
-        homes = [home for home, _ in pairs]
-        for shrink in _SHRINKS:  # the motions shrink until some home fits them
-            scale = workspace.reach / STANDARD_REACH * shrink
-            search = _HomeSearch(model, task, _motions(rows, circle, scale), True)
-            best = search.run(pairs)
-            if best is not None:
-                break
-        distance = wall_distance
-        if best is not None and distance is None:
-            distance = best[0][axes.index("x")] + gap if "x" in axes else DEFAULT_WALL_DISTANCE
-        where = f"among its workspace's {len(pairs)} best-conditioned poses that face it"
-    if best is None:
-        raise InputError(_no_home_message(label, axes, where, homes, search))
-    home, q, ends = best
+    standard = workspace.reach >= STANDARD_REACH and face.default
+    found = (_standard_home if options.home_pose or standard else _workspace_home)(
+        model, task, face, workspace, options, wall_distance, gap, label
+    )
+    home, q, ends = found.best
+    distance = wall_distance
+    if distance is None:
+        near = face.default and (standard or options.home_pose or "x" not in axes)
+        distance = DEFAULT_WALL_DISTANCE if near else face.normal_task @ home + gap
     waypoints = [e - q for e in ends[:2]]
     waypoints = [tuple(w) for w in _within_speed_limits(model, np.array(waypoints))]
-    line = np.array(_LINE_OFFSET)[rows] * _position_scale(rows, scale)
+    line = face.to_task @ (np.array(_LINE_OFFSET)[rows] * _position_scale(rows, found.scale))
+    # The slide: along the face, the circle's first direction that is not the normal.
+    slide = circle[1] if face.slot is not None and circle[0][face.slot] else circle[0]
+    circle = tuple(tuple(face.to_task @ np.array(u)) for u in circle)
     return RobotSetup(
         axes=axes,
         home_pose=tuple(home),
@@ -149,10 +188,62 @@ def derive_setup(
         joint_offsets=((0.0,) * n, *waypoints, (0.0,) * n),
         line_offset=tuple(line),
         circle_directions=circle,
-        slide_direction=circle[0],
+        slide_direction=tuple(face.to_task @ np.array(slide)),
         wall_distance=float(distance),
-        scale=scale,
+        scale=found.scale,
+        face_center=None if face.default else tuple(workspace.face_center(q, face.normal)),
     )
+
+
+@dataclasses.dataclass
+class _Found:
+    """A home search's outcome: (home, q, the motions' ends) and the motions' scale."""
+
+    best: tuple
+    scale: float
+
+
+def _standard_home(model, task, face, workspace, options, wall_distance, gap, label) -> _Found:
+    """A standard-size arm before the default wall (or the user's home pose):
+    homes at x = distance - gap, y = 0 and `_HOME_HEIGHTS`, from seeded
+    guesses, then from the workspace's nearest samples in either roll."""
+    axes, rows = task.axes, [AXES.index(a) for a in task.axes]
+    scale = min(1.0, workspace.reach / STANDARD_REACH)
+    motions = face.turned(_motions(rows, _circle_plane(axes), scale))
+    search = _HomeSearch(model, task, motions, scale < 1.0)
+    distance = DEFAULT_WALL_DISTANCE if wall_distance is None else wall_distance
+    if options.home_pose:
+        homes = [np.asarray(options.home_pose, float)]
+    else:
+        homes = [np.array([distance - gap, 0.0, z, *_FACING_WALL])[rows] for z in _HOME_HEIGHTS]
+    guesses = [np.asarray(options.ik_guess, float)] if options.ik_guess else _guesses(model)
+    best = search.run([(home, guesses) for home in homes])
+    if best is None and not (options.ik_guess or options.home_pose):
+        # From the workspace's samples nearest each home, in either roll.
+        homes += [_rolled(home, axes) for home in homes]
+        pairs = [(home, workspace.nearest(task, home, _NEAREST_GUESSES)) for home in homes]
+        best = search.run(pairs)
+    if best is None:
+        where = f"at x = {distance:.3g} m (tool tip {HOME_GAP} m before it, y = 0)"
+        raise InputError(_no_home_message(label, axes, where, homes, search))
+    return _Found(best, scale)
+
+
+def _workspace_home(model, task, face, workspace, options, wall_distance, gap, label) -> _Found:
+    """The best-conditioned poses of the arm's own workspace that face the wall,
+    its motions shrunk (`_SHRINKS`) until some home fits them."""
+    rows = [AXES.index(a) for a in task.axes]
+    target = None if wall_distance is None else wall_distance - gap
+    pairs = workspace.candidate_homes(task, face, target, label)
+    for shrink in _SHRINKS:
+        scale = min(1.0, workspace.reach / STANDARD_REACH) * shrink
+        motions = face.turned(_motions(rows, _circle_plane(task.axes), scale))
+        search = _HomeSearch(model, task, motions, True)
+        best = search.run(pairs)
+        if best is not None:
+            return _Found(best, scale)
+    where = f"among its workspace's {len(pairs)} best-conditioned poses that face it"
+    raise InputError(_no_home_message(label, task.axes, where, [h for h, _ in pairs], search))
 
 
 class _HomeSearch:
@@ -267,43 +358,65 @@ class _Workspace:
         distance[singular] = np.inf
         return list(self.q[np.argsort(distance)[:count]])
 
-    def candidate_homes(self, task: TaskSpace, x_home: float | None, label: str) -> list:
+    def face_center(self, q: np.ndarray, normal) -> np.ndarray:
+        """Where the face of `normal` is centred for the tool tip at `q`
+        (`drake_control.robots.wall.face_center`)."""
+        tip = TaskSpace(self.model, axes=("x", "y", "z")).pose_and_jacobian(q)[0]
+        return face_center(tip, self.shoulder, normal)
+
+    def candidate_homes(self, task: TaskSpace, face: _Face, target: float | None, label: str):
         """(home pose, [its IK guess]) for the sampled configurations whose tool
-        tip is on the wall's face area (its x at `x_home` where given) and,
-        where the task has angles, points along +x within 30 deg: the
-        `_CANDIDATE_HOMES` best conditioned (J's smallest singular value times
-        the joint-limit margin), each pose turned to face the wall exactly."""
+        tip is on the face (at n . p = `target` where given, within a tenth of
+        the reach) and, where the task has angles, points along its normal n
+        within 30 deg: the `_CANDIDATE_HOMES` best conditioned (J's smallest
+        singular value times the joint-limit margin), each pose turned to
+        face it exactly. The default wall's face is known (1.2 m square in
+        front, its lower edge on the floor); another's is placed where the
+        home is (`drake_control.robots.wall.face_center`), the home inside
+        it by _FACE_MARGIN and above the floor."""
         full = TaskSpace(self.model, axes=AXES)
         x6, _, singular = full.batch_kinematics(self.q, jacobian=False)
         x, J, task_singular = task.batch_kinematics(self.q, jacobian=True)
-        phi, theta, psi = x6[:, 3], x6[:, 4], x6[:, 5]
-        along_x = np.cos(phi) * np.sin(theta) * np.cos(psi) + np.sin(phi) * np.sin(psi)
-        on_wall = (x6[:, 2] > _WALL_BOTTOM) & (x6[:, 2] < _WALL_TOP) & ~task_singular
-        on_wall &= np.abs(x6[:, 1]) < _WALL_HALF_WIDTH
+        tips, (phi, theta, psi) = x6[:, :3], x6[:, 3:].T
+        # The tool's axis, R_WT's third column, for R_WT = Rz(phi) Ry(theta) Rx(psi).
+        tool_axis = np.column_stack(
+            [
+                np.cos(phi) * np.sin(theta) * np.cos(psi) + np.sin(phi) * np.sin(psi),
+                np.sin(phi) * np.sin(theta) * np.cos(psi) - np.cos(phi) * np.sin(psi),
+                np.cos(theta) * np.cos(psi),
+            ]
+        )
+        if face.default:
+            on = (tips[:, 2] > _WALL_BOTTOM) & (tips[:, 2] < _WALL_TOP)
+            on &= np.abs(tips[:, 1]) < _WALL_HALF_WIDTH
+        else:
+            centers = face_center(tips, self.shoulder, face.normal)
+            on = (tips[:, 2] > _WALL_BOTTOM) & on_face(tips, centers, face.normal, _FACE_MARGIN)
+        on &= ~task_singular
         if any(a in ANGLES for a in task.axes):
-            on_wall &= ~singular & (along_x > _FACING_COSINE)
-        if x_home is not None:
-            on_wall &= np.abs(x6[:, 0] - x_home) < 0.1 * self.reach
-        if not on_wall.any():
+            on &= ~singular & (tool_axis @ face.normal > _FACING_COSINE)
+        depth = tips @ face.normal
+        if target is not None:
+            on &= np.abs(depth - target) < 0.1 * self.reach
+        if not on.any():
             raise InputError(
                 f"{label}: in none of {len(self.q)} sampled configurations does its tool tip "
-                f"face the wall (along +x within 30 deg, on its face); give "
-                f"robot_options.home_pose and robot_options.ik_guess"
+                f"face the wall (along its normal {np.round(face.normal, 3).tolist()} within "
+                f"30 deg, on its face); give robot_options.home_pose and robot_options.ik_guess"
             )
-        index = np.flatnonzero(on_wall)
+        index = np.flatnonzero(on)
         s_min = np.linalg.svd(J[index], compute_uv=False)[:, -1]
         margins = np.array([_limit_margin(self.model, q) for q in self.q[index]])
         best = index[np.argsort(-s_min * np.minimum(1.0, 4.0 * margins))[:_CANDIDATE_HOMES]]
         pairs = []
         for i in best:
             pose = x6[i].copy()
-            if x_home is not None:
-                pose[0] = x_home
-            facing = min(
-                (_FACING_WALL, _FACING_WALL_ROLLED),
+            if target is not None:
+                pose[:3] += (target - depth[i]) * face.normal
+            pose[3:] = min(
+                face.facings,
                 key=lambda f: np.linalg.norm(full.pose_error(np.r_[pose[:3], f], pose)),
             )
-            pose[3:] = facing
             pairs.append((pose[[AXES.index(a) for a in task.axes]], [self.q[i]]))
         return pairs
 
@@ -311,7 +424,9 @@ class _Workspace:
 _FACING_COSINE = float(np.cos(np.radians(30.0)))
 _WALL_BOTTOM, _WALL_TOP, _WALL_HALF_WIDTH = 0.05, 1.15, 0.4
 """[m] Where on the 1.2 m x 1.2 m wall (bottom edge at z = 0, centred at y = 0)
-a home may face it, with a margin."""
+a home may face it, with a margin (and the lowest home before another face)."""
+_FACE_MARGIN = 0.15
+"""[m] How far inside the edges of a face of another normal a home lies."""
 
 
 def _motions(rows, circle, scale: float) -> list[tuple[str, np.ndarray]]:

@@ -4,8 +4,9 @@ A `RobotSetup` says what a scenario needs to know of a robot beyond its
 model file: its task axes, the tool's home pose 2.5 cm before the nominal
 wall, an IK guess on the intended branch, and the offsets of its motions
 (`drake_control.scenarios.motions` turns them into references). The shipped
-robots' setups are written out; `drake_control.robots.derive.robot_setup`
-derives one for a robot from a file.
+robots' setups (for the default wall) are written out;
+`drake_control.robots.derive.robot_setup` derives one for a robot from a
+file, and for any robot in front of a face of another normal.
 """
 
 from __future__ import annotations
@@ -48,6 +49,11 @@ class RobotSetup:
 
     scale: float = 1.0
     """The size of the motions (the circle, the slide's speed) relative to arm6's."""
+
+    face_center: tuple[float, ...] | None = None
+    """[m] The world point on whose projection the face is centred
+    (`drake_control.robots.wall.face_center`); None: the default wall,
+    standing on the floor in front (`drake_control.robots.wall.wall_pose`)."""
 
 
 HALF_PI = float(np.pi / 2)

@@ -11,6 +11,7 @@ or a task reference, and the force loop it closes ("direct" or "parallel").
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 from pydrake.geometry import (
@@ -25,28 +26,41 @@ from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem, OutputPort
-from pydrake.systems.primitives import Demultiplexer, TrajectorySource, VectorLogSink
+from pydrake.systems.primitives import (
+    Adder,
+    Demultiplexer,
+    MatrixGain,
+    TrajectorySource,
+    VectorLogSink,
+)
 
+from drake_control.controllers.approach import ApproachDesign, ContactApproach
 from drake_control.controllers.force import ForceAdmittance, ParallelComposition
-from drake_control.controllers.gains import task_inertia
+from drake_control.controllers.gains import task_inertia_matrix
 from drake_control.controllers.sample_and_hold import SampleAndHold
 from drake_control.errors import InputError
 from drake_control.kinematics.task_space import TaskSpace
 from drake_control.references.trajectories import (
+    Hold,
     TaskTrajectorySource,
-    force_ramp,
     joint_trajectory,
     task_reference_source,
 )
 from drake_control.robots.derive import robot_setup
-from drake_control.robots.models import add_payload, add_robot, make_controller_model, sensor_joint
+from drake_control.robots.models import (
+    SENSOR_JOINT,
+    add_payload,
+    add_robot,
+    make_controller_model,
+    sensor_joint,
+)
 from drake_control.robots.setups import RobotSetup
-from drake_control.robots.wall import add_wall
+from drake_control.robots.wall import add_wall, motion_trajectory, surface_frame
 from drake_control.scenarios.config import ScenarioConfig, plant_config
 from drake_control.scenarios.laws import LawSetup
 from drake_control.scenarios.motions import joint_waypoint_trajectory, task_path
 from drake_control.scenarios.registry import ScenarioSpec, resolve, scenario_spec
-from drake_control.sensors.ground_truth import WallForce, wall_weld
+from drake_control.sensors.ground_truth import ContactForceMonitor, WallForce, wall_weld
 from drake_control.sensors.weld_reaction import WeldReaction
 from drake_control.sensors.wrist import WristForceSensor
 
@@ -72,6 +86,9 @@ class Scenario:
     meshcat: Meshcat | None = None
     sensor: WristForceSensor | None = None
     admittance: ForceAdmittance | None = None
+    approach: ContactApproach | None = None
+    surface: np.ndarray | None = None
+    """R_WS (3 x 3): the surface frame, its x the wall's normal."""
 
 
 def tip_radius(plant: MultibodyPlant, scene_graph: SceneGraph, robot: ModelInstanceIndex) -> float:
@@ -103,6 +120,8 @@ class _Parts:
     task: TaskSpace
     setup: RobotSetup
     radius: float
+    surface: np.ndarray
+    """R_WS: the surface frame (`drake_control.robots.wall.surface_frame`)."""
     loggers: dict[str, VectorLogSink] = dataclasses.field(default_factory=dict)
 
     def log(self, name: str, port: OutputPort):
@@ -136,15 +155,12 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
     controller = builder.AddNamedSystem(config.controller, spec.make(law))
     state = plant.get_state_output_port(parts.robot)
     builder.Connect(state, controller.get_input_port_estimated_state())
-    contact = builder.AddNamedSystem(
-        "contact_force", WallForce(plant, weld_reading=spec.force_loop is not None)
-    )
-    sensor = admittance = None
+    contact = _ground_truth(parts)
+    sensor = admittance = approach = None
     if spec.force_loop:
-        sensor, admittance = _add_force_loop(parts, controller, references, contact, q0)
+        sensor, admittance, approach = _add_force_loop(parts, controller, references, contact, q0)
     else:
         _connect_references(parts, controller, references)
-        builder.Connect(plant.get_reaction_forces_output_port(), contact.get_input_port())
     _connect_actuation(parts, controller)
     parts.log("state", state)
     parts.log("actuation", plant.get_net_actuation_output_port(parts.robot))
@@ -167,6 +183,8 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
         meshcat=meshcat,
         sensor=sensor,
         admittance=admittance,
+        approach=approach,
+        surface=parts.surface,
     )
 
 
@@ -189,14 +207,49 @@ def _scene(config: ScenarioConfig, spec: ScenarioSpec) -> _Parts:
         mass_scale=config.model.mass_scale,
         options=options,
     )
-    setup = robot_setup(config.robot, options, config.wall.distance, model, radius)
+    setup = robot_setup(
+        config.robot, options, config.wall.distance, model, radius, config.wall.normal
+    )
     if config.wall.distance is None:  # the scene's own: where the setup faces
         wall = dataclasses.replace(config.wall, distance=setup.wall_distance)
         config = dataclasses.replace(config, wall=wall)
-    add_wall(plant, config.wall)
+    center = None if setup.face_center is None else np.array(setup.face_center)
+    wall = add_wall(plant, config.wall, center)
     plant.Finalize()
+    if config.wall.motion.kind:
+        _drive_wall(builder, plant, wall, config)
     task = TaskSpace(model, axes=setup.axes)
-    return _Parts(config, spec, builder, plant, scene_graph, robot, model, task, setup, radius)
+    surface = surface_frame(config.wall.normal)
+    return _Parts(
+        config, spec, builder, plant, scene_graph, robot, model, task, setup, radius, surface
+    )
+
+
+def _ground_truth(parts: _Parts):
+    """The logged contact force on the wall: a welded wall's weld reaction
+    (`WallForce`; in a force loop it shares the wrist sensor's read of the
+    reaction forces, `_add_sensor`), a moving face's contact results
+    (`ContactForceMonitor`)."""
+    builder, plant = parts.builder, parts.plant
+    if parts.config.wall.motion.kind:
+        monitor = builder.AddNamedSystem("contact_force", ContactForceMonitor(plant))
+        builder.Connect(plant.get_contact_results_output_port(), monitor.get_input_port())
+        return monitor
+    shared = parts.spec.force_loop is not None
+    contact = builder.AddNamedSystem("contact_force", WallForce(plant, weld_reading=shared))
+    if not shared:
+        builder.Connect(plant.get_reaction_forces_output_port(), contact.get_input_port())
+    return contact
+
+
+def _drive_wall(builder: DiagramBuilder, plant: MultibodyPlant, wall, config: ScenarioConfig):
+    """The moving face's desired state [s; s'] (`motion_trajectory`) to the PD
+    actuator of its track."""
+    motion = motion_trajectory(config.wall, config.duration)
+    source = builder.AddNamedSystem(
+        "wall_motion", TrajectorySource(motion, output_derivative_order=1)
+    )
+    builder.Connect(source.get_output_port(), plant.get_desired_state_input_port(wall))
 
 
 def _references(parts: _Parts):
@@ -290,42 +343,147 @@ def _visualize(parts: _Parts, meshcat: Meshcat, contact_forces: bool):
         )
 
 
-def admittance_parameters(config: ScenarioConfig, task: TaskSpace, q0) -> tuple[float, float]:
-    """Returns the admittance's (B_c, F_c) of the wall's normal axis (7.48).
+def admittance_parameters(
+    config: ScenarioConfig, task: TaskSpace, q0, normal
+) -> tuple[float, float]:
+    """Returns the admittance's (B_c, F_c) of the surface's normal axis (7.48).
 
     Where `config.force` leaves them None: B_c is the arm's task-space inertia
-    along the normal at the start pose, Lambda_xx = ((J B^-1 J^T)^-1)_xx, and
-    F_c = max(|f_r|, 1 N) / approach_speed. The first keeps the one-step-old
-    measured force from pumping the contact (module doc of
-    `drake_control.controllers.force`); the second makes the free-space
-    approach speed f_r / F_c the same for every force, and the force loop's
-    rate on the wall k_e / F_c about 2 v / d, with d the press depth.
+    along the unit `normal` at the start pose, Lambda_nn = n^T Lambda n with
+    Lambda = (J B^-1 J^T)^-1 over the position axes, and F_c = max(|f_r|,
+    1 N) / approach_speed. The first keeps the one-step-old measured force
+    from pumping the contact (module doc of `drake_control.controllers.force`);
+    the second makes the force loop's rate on the wall k_e / F_c about 2 v / d,
+    with d the press depth.
     """
     force = config.force
-    normal_axis = task.axes.index("x")
-    mass = force.admittance_mass or float(task_inertia(task, q0, "task")[normal_axis])
+    mass = force.admittance_mass
+    if mass is None:
+        mass = normal_inertia(task, q0, normal)
     damping = force.admittance_damping
     if damping is None:
         damping = max(abs(config.force_reference), 1.0) / force.approach_speed
     return mass, damping
 
 
-def _add_force_loop(parts: _Parts, controller, path: TaskTrajectorySource, contact, q0):
-    """Wires 7.46-7.51: sensor -> admittance -> (parallel composition) -> controller.
+def normal_slot(task: TaskSpace) -> int:
+    """The normal's slot in surface-frame task vectors: the first position axis
+    (`TaskSpace.surface_transform`)."""
+    return next(i for i, axis in enumerate(task.axes) if axis in ("x", "y", "z"))
 
-    The wrist sensor and the ground truth `contact` (a WallForce) share one
-    read of the plant's reaction forces: the sensor's weld and the wall's.
+
+def normal_inertia(task: TaskSpace, q0, normal) -> float:
+    """Lambda_nn [kg]: the task-space inertia of the tool tip along the unit `normal`."""
+    positions = [i for i, axis in enumerate(task.axes) if axis in ("x", "y", "z")]
+    world = ["xyz".index(task.axes[i]) for i in positions]
+    Lambda = task_inertia_matrix(task, q0)[np.ix_(positions, positions)]
+    n = np.asarray(normal, float)[world]
+    return float(n @ Lambda @ n)
+
+
+def approach_design(parts: _Parts, q0) -> ApproachDesign:
+    """The approach of the config's force loop (`ContactApproach`): from the
+    start `q0`, at the transit speed until `force.slow_distance` before the
+    nominal face, the tool's inertia and the start as `approach_acceleration`
+    and `approach_start` say."""
+    config, force = parts.config, parts.config.force
+    return ApproachDesign(
+        force_reference=config.force_reference,
+        approach_speed=force.approach_speed,
+        braking=force.braking,
+        threshold=contact_threshold(config),
+        ramp_time=force.ramp_time,
+        acceleration=approach_acceleration(config, parts.model),
+        transit_speed=force.transit_speed,
+        slow_at=max(0.0, face_distance(parts, q0) - force.slow_distance),
+        start_time=approach_start(config),
+        tool_mass=_tool_mass(parts.model),
+    )
+
+
+def _tool_mass(model) -> float:
+    """[kg] The tool beyond the wrist sensor in the controller's model."""
+    return model.GetJointByName(SENSOR_JOINT).child_body().default_mass()
+
+
+def face_distance(parts: _Parts, q0) -> float:
+    """[m] From the tool tip's surface at `q0` to the nominal face, along the normal."""
+    tip = TaskSpace(parts.model, axes=("x", "y", "z")).pose_and_jacobian(q0)[0]
+    normal = parts.config.wall.unit_normal
+    return parts.config.wall.nominal_x - tip @ normal - parts.radius
+
+
+def contact_threshold(config: ScenarioConfig) -> float:
+    """[N] The approach's contact threshold: `force.contact_threshold`, or
+    min(0.1 |f_r|, 0.5 N) plus 5 times the sensor's noise."""
+    if config.force.contact_threshold is not None:
+        return config.force.contact_threshold
+    return _threshold_over_noise(config) + 5.0 * config.sensor.noise
+
+
+def _threshold_over_noise(config: ScenarioConfig) -> float:
+    """[N] The contact threshold less 5 times the sensor's noise (InputError if none is left)."""
+    if config.force.contact_threshold is None:
+        return min(0.1 * abs(config.force_reference), 0.5)
+    left = config.force.contact_threshold - 5.0 * config.sensor.noise
+    if left <= 0:
+        raise InputError(
+            f"force.contact_threshold ({config.force.contact_threshold:g} N) must exceed 5 times "
+            f"the sensor's noise ({5.0 * config.sensor.noise:g} N): the noise would be contact"
+        )
+    return left
+
+
+APPROACH_ACCELERATION = 1.0
+"""[m/s^2] The approach's largest free-space acceleration."""
+
+
+def approach_start(config: ScenarioConfig) -> float:
+    """[s] When the approach starts: at once, or where the sensor is zeroed
+    during the run (`sensor.tare_time`), a step after the tare's sample, so
+    that the tool is at rest when it is zeroed."""
+    tare = config.sensor.tare_time
+    if tare is None or tare >= config.duration:
+        return 0.0
+    return (math.ceil(tare / config.time_step - 1e-9) + 1) * config.time_step
+
+
+INERTIA_SHARE = 0.25
+"""The tool's inertia m a in free space, as a share of the contact threshold."""
+
+
+def approach_acceleration(config: ScenarioConfig, model) -> float:
+    """[m/s^2] The approach's free-space acceleration: the tool's inertia m a,
+    which the wrist sensor reads as a force, at most INERTIA_SHARE of the
+    contact threshold (over the noise; the rest is the margin for a payload
+    up to the tool's own mass and the sensor's filter), and at most
+    APPROACH_ACCELERATION."""
+    tool_mass = _tool_mass(model)
+    if tool_mass <= 0:
+        return APPROACH_ACCELERATION
+    allowed = INERTIA_SHARE * _threshold_over_noise(config) / tool_mass
+    return min(APPROACH_ACCELERATION, allowed)
+
+
+def _add_force_loop(parts: _Parts, controller, path: TaskTrajectorySource, contact, q0):
+    """Wires 7.46-7.51 in the surface frame S: sensor -> admittance (7.47-7.49)
+    and the approach (`ContactApproach`) -> x_c, back to task coordinates ->
+    7.50 (x_r = x_d + x_c) or 7.51 (x_r = x_c: x_d held at its start) ->
+    controller.
+
+    The wrist sensor and the ground truth `contact` share one read of the
+    plant's reaction forces (the sensor's weld and the wall's) where the
+    wall is welded.
     """
     config, builder, task = parts.config, parts.builder, parts.task
     sensor = _add_sensor(parts, contact)
-    m, normal_axis = task.num_axes, task.axes.index("x")
-    mass, damping = admittance_parameters(config, task, q0)
-    selection = np.arange(m) == normal_axis
-    f_r = np.where(selection, config.force_reference, 0.0)
-    desired_force = builder.AddNamedSystem(
-        "desired_force", TrajectorySource(force_ramp(f_r, config.force.ramp_time))
-    )
-    direct = parts.spec.force_loop == "direct"
+    T = task.surface_transform(parts.surface)
+    m = task.num_axes
+    mass, damping = admittance_parameters(config, task, q0, parts.surface[:, 0])
+    axis = normal_slot(task)
+    selection = np.arange(m) == axis
+    to_surface = builder.AddNamedSystem("to_surface_frame", MatrixGain(T))
+    builder.Connect(sensor.get_output_port_measured_force(), to_surface.get_input_port())
     admittance = builder.AddNamedSystem(
         "admittance",
         ForceAdmittance(
@@ -333,34 +491,86 @@ def _add_force_loop(parts: _Parts, controller, path: TaskTrajectorySource, conta
             mass=np.where(selection, mass, 1.0),
             damping=np.where(selection, damping, 0.0),
             selection=selection,
-            initial_pose=path.path.start if direct else np.zeros(m),
             period=0.0 if config.force.continuous else config.time_step,
         ),
     )
-    measured = sensor.get_output_port_measured_force()
-    builder.Connect(desired_force.get_output_port(), admittance.get_input_port_desired_force())
-    builder.Connect(measured, admittance.get_input_port_measured_force())
-    builder.Connect(measured, controller.get_input_port_measured_force())
-    reference = admittance if direct else _compose(builder, path, admittance, m)
+    approach = builder.AddNamedSystem(
+        "approach",
+        ContactApproach(m, approach_design(parts, q0), config.time_step, axis=axis),
+    )
+    builder.Connect(to_surface.get_output_port(), admittance.get_input_port_measured_force())
+    builder.Connect(to_surface.get_output_port(), approach.get_input_port_measured_force())
+    builder.Connect(
+        approach.get_output_port_desired_force(), admittance.get_input_port_desired_force()
+    )
+    builder.Connect(
+        admittance.get_output_port_velocity(), approach.get_input_port_admittance_velocity()
+    )
+    builder.Connect(
+        sensor.get_output_port_measured_force(), controller.get_input_port_measured_force()
+    )
+    offset = _contact_offset(builder, admittance, approach, T.T)
+    desired = path if parts.spec.force_loop == "parallel" else _held_start(builder, path)
+    reference = _compose(builder, desired, offset, m)
     builder.Connect(reference.get_output_port_pose(), controller.get_input_port_desired_pose())
     _connect_motion(builder, reference, controller)
+    desired_force = builder.AddNamedSystem("force_reference_in_task_frame", MatrixGain(T.T))
+    builder.Connect(approach.get_output_port_desired_force(), desired_force.get_input_port())
     parts.log("desired_pose", reference.get_output_port_pose())
     parts.log("trajectory_pose", path.get_output_port_pose())
-    parts.log("force_measured", measured)
+    parts.log("force_measured", sensor.get_output_port_measured_force())
     parts.log("force_desired", desired_force.get_output_port())
-    return sensor, admittance
+    return sensor, admittance, approach
 
 
-def _compose(builder: DiagramBuilder, path, admittance, m: int) -> ParallelComposition:
-    """7.50: x_r = x_d + x_c, and its derivatives."""
+def _contact_offset(builder: DiagramBuilder, admittance, approach, to_task: np.ndarray):
+    """x_c: the admittance's and the approach's offsets (and derivatives),
+    summed in the surface frame and turned into task coordinates; a source
+    of pose, velocity and acceleration ports."""
+    ports = {}
+    for quantity in ("pose", "velocity", "acceleration"):
+        total = builder.AddNamedSystem(f"contact_{quantity}", Adder(2, to_task.shape[0]))
+        builder.Connect(
+            getattr(admittance, f"get_output_port_{quantity}")(), total.get_input_port(0)
+        )
+        builder.Connect(getattr(approach, f"get_output_port_{quantity}")(), total.get_input_port(1))
+        rotate = builder.AddNamedSystem(f"contact_{quantity}_in_task_frame", MatrixGain(to_task))
+        builder.Connect(total.get_output_port(), rotate.get_input_port())
+        ports[quantity] = rotate.get_output_port()
+    return _Ports(ports)
+
+
+class _Ports:
+    """Named output ports with the accessors of a reference source."""
+
+    def __init__(self, ports: dict):
+        self._ports = ports
+
+    def get_output_port_pose(self):
+        return self._ports["pose"]
+
+    def get_output_port_velocity(self):
+        return self._ports["velocity"]
+
+    def get_output_port_acceleration(self):
+        return self._ports["acceleration"]
+
+
+def _held_start(builder: DiagramBuilder, path: TaskTrajectorySource):
+    """x_d of 7.51: the path's start, held (the trajectory is not used)."""
+    return builder.AddNamedSystem("held_start", task_reference_source(Hold(path.path.start)))
+
+
+def _compose(builder: DiagramBuilder, desired, offset, m: int) -> ParallelComposition:
+    """x_r = x_d + x_c, and its derivatives (7.50; 7.51 with x_d held)."""
     composition = builder.AddNamedSystem("parallel_composition", ParallelComposition(m))
     for quantity in ("pose", "velocity", "acceleration"):
         builder.Connect(
-            getattr(path, f"get_output_port_{quantity}")(),
+            getattr(desired, f"get_output_port_{quantity}")(),
             getattr(composition, f"get_input_port_desired_{quantity}")(),
         )
         builder.Connect(
-            getattr(admittance, f"get_output_port_{quantity}")(),
+            getattr(offset, f"get_output_port_{quantity}")(),
             getattr(composition, f"get_input_port_force_{quantity}")(),
         )
     return composition
@@ -370,13 +580,15 @@ def _add_sensor(parts: _Parts, contact) -> WristForceSensor:
     """The wrist sensor, reading the weld's reaction from the one read it
     shares with the ground truth `contact`."""
     config, builder, plant, robot = parts.config, parts.builder, parts.plant, parts.robot
-    reactions = builder.AddNamedSystem(
-        "weld_reactions", WeldReaction(plant, [sensor_joint(plant, robot), wall_weld(plant)])
-    )
+    welds = [sensor_joint(plant, robot)]
+    if isinstance(contact, WallForce):
+        welds.append(wall_weld(plant))
+    reactions = builder.AddNamedSystem("weld_reactions", WeldReaction(plant, welds))
     builder.Connect(plant.get_reaction_forces_output_port(), reactions.get_input_port())
-    readings = builder.AddNamedSystem("weld_readings", Demultiplexer([6, 6]))
+    readings = builder.AddNamedSystem("weld_readings", Demultiplexer([6] * len(welds)))
     builder.Connect(reactions.get_output_port(), readings.get_input_port())
-    builder.Connect(readings.get_output_port(1), contact.get_input_port())
+    if isinstance(contact, WallForce):
+        builder.Connect(readings.get_output_port(1), contact.get_input_port())
     sensor = builder.AddNamedSystem(
         "wrist_sensor",
         WristForceSensor(

@@ -101,8 +101,8 @@ class ForceConfig:
 
     admittance_mass: float | None = None
     """Virtual mass B_c of the force axis [kg] (eq. 7.48); None: the arm's
-    task-space inertia along the wall's normal at the start pose, Lambda_xx
-    (see `drake_control.controllers.force`: a lighter virtual mass lets the
+    task-space inertia along the wall's normal n at the start pose,
+    Lambda_nn = n^T Lambda n (see `drake_control.controllers.force`: a lighter virtual mass lets the
     one-step-old measured force pump the contact)."""
 
     admittance_damping: float | None = None
@@ -110,16 +110,37 @@ class ForceConfig:
     max(abs(force_reference), 1 N) / approach_speed."""
 
     approach_speed: float = 0.03
-    """[m/s] In free space the admittance moves at f~ / F_c: the speed at
-    which the tool approaches the wall when F_c is derived (None)."""
+    """[m/s] The speed at which the tool approaches the surface near it (from
+    `slow_distance` before the nominal face), and the one that derives F_c
+    where `admittance_damping` is None."""
+
+    transit_speed: float = 0.1
+    """[m/s] The tool's speed toward the surface until `slow_distance` before
+    the nominal face."""
+
+    slow_distance: float = 0.015
+    """[m] How far before the nominal face the approach slows to
+    `approach_speed`: where the face may be at the nearest (a wall.offset of
+    -1 cm), with a margin."""
 
     ramp_time: float = 0.3
-    """[s] The force reference rises from 0 to `force_reference` over this
-    time (a minimum-jerk ramp; 0: a step at t = 0)."""
+    """[s] At contact the force reference rises from the force measured there
+    to `force_reference` over this time (a minimum-jerk ramp; 0: a step)."""
 
     continuous: bool = False
     """Integrate the admittance as a continuous state instead of its exact
     discrete step (slower: see benchmarks/)."""
+
+    contact_threshold: float | None = None
+    """[N] The measured normal force that is contact: the approach brakes and
+    hands the force over to the admittance (`drake_control.controllers.approach`);
+    None: min(0.1 abs(force_reference), 0.5 N), plus 5 times the sensor's noise."""
+
+    braking: float = 3.0
+    """[m/s^2] The approach's deceleration when it meets the surface: a light
+    touch on a hard wall stays under its reference (the stop adds
+    v^2 / (2 braking) = 0.15 mm of depth at 3 cm/s), and the torques of the
+    stop (Lambda braking, 45 N on arm6) stay those of the motions."""
 
 
 @dataclasses.dataclass
@@ -136,7 +157,8 @@ class SensorConfig:
     """Extra delay of the reading, in plant steps."""
 
     tare_time: float | None = None
-    """Time [s] at which the sensor is zeroed; None: never."""
+    """Time [s] at which the sensor is zeroed; None: never. Zero it in free
+    space: the force scenarios' approach waits for it (the tool at rest)."""
 
 
 def default_plant_config() -> MultibodyPlantConfig:
@@ -242,7 +264,8 @@ class ScenarioConfig:
     the controller's model lacks."""
 
     force_reference: float = 10.0
-    """Commanded contact force [N] along the wall's inward normal (+x)."""
+    """Commanded contact force [N] along the wall's normal (`wall.normal`: the direction
+    in which the tool presses)."""
 
     seed: int = 0
     """Seed of every random source."""
@@ -371,6 +394,11 @@ def _check_sections(config: ScenarioConfig):
         _number("force.admittance_damping", force.admittance_damping, minimum=0.0)
     _number("force.approach_speed", force.approach_speed, minimum=0.0, strict=True)
     _number("force.ramp_time", force.ramp_time, minimum=0.0)
+    if force.contact_threshold is not None:
+        _number("force.contact_threshold", force.contact_threshold, minimum=0.0, strict=True)
+    _number("force.braking", force.braking, minimum=0.0, strict=True)
+    _number("force.transit_speed", force.transit_speed, minimum=0.0, strict=True)
+    _number("force.slow_distance", force.slow_distance, minimum=0.0)
     _number("sensor.filter_time_constant", sensor.filter_time_constant, minimum=0.0)
     _number("sensor.noise", sensor.noise, minimum=0.0)
     if isinstance(sensor.delay_steps, bool) or not isinstance(sensor.delay_steps, int):

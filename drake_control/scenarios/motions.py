@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
+from drake_control.kinematics.task_space import in_task_axes
 from drake_control.references.trajectories import (
     Circle,
     Hold,
@@ -55,17 +56,17 @@ def task_path(config: ScenarioConfig, setup: RobotSetup, tip_radius: float) -> T
         return Sequence([hold, PointToPoint(home, end, _POINT_TIME)])
     if reference == "circle":
         u, v = (np.array(d, float) for d in setup.circle_directions)
-        # The centre is home - r u: with u along +x the circle lies behind
-        # home, away from the wall.
-        if "x" in setup.axes and u[setup.axes.index("x")] < 0:
+        # The centre is home - r u: with u along the normal n the circle lies
+        # behind home, away from the wall.
+        if u @ in_task_axes(setup.axes, config.wall.unit_normal) < 0:
             u = -u
         radius = CIRCLE_RADIUS * setup.scale
         return Sequence([hold, Circle(home, radius, u, v, duration=_CIRCLE_TIME)])
     if reference == "position":
         # Pure position control against the wall: aim just inside the nominal face.
-        target = home.copy()
+        normal = in_task_axes(setup.axes, config.wall.unit_normal)
         depth = config.motion.position_depth
-        target[setup.axes.index("x")] = config.wall.nominal_x - tip_radius + depth
+        target = home + (config.wall.nominal_x - tip_radius + depth - normal @ home) * normal
         return Sequence([hold, PointToPoint(home, target, _POINT_TIME)])
     if reference == "slide":
         # Press first (the approach takes about a second), then slide along

@@ -21,9 +21,9 @@ CHATTER_TOLERANCE = 0.01
 
 METRICS: dict[str, str] = {
     "unreachable_reference_samples": "reference poses with no IK solution (q_desired NaN there)",
-    "rms_joint_error_rad": "rms over the run of |q_desired - q| [rad]",
-    "max_joint_error_rad": "largest |q_desired - q| [rad]",
-    "rms_position_error_mm": "rms of the tool tip's position error |p_desired - p| [mm]",
+    "rms_joint_error_rad": "rms over the run of the norm of q_desired - q [rad]",
+    "max_joint_error_rad": "largest norm of q_desired - q [rad]",
+    "rms_position_error_mm": "rms of the norm of the tool tip's position error p_desired - p [mm]",
     "max_position_error_mm": "largest position error [mm]",
     "rms_orientation_error_deg": "rms of the angle error of phi, theta, psi [deg]",
     "max_orientation_error_deg": "largest angle error [deg]",
@@ -33,18 +33,22 @@ METRICS: dict[str, str] = {
     "actuation_chatter_Nm": "largest period-2 alternation of a torque, last 0.5 s [N m]",
     "chatter_joint": "the joint (numbered from 1, as everywhere) of that alternation",
     "chatter_frequency_Hz": "where that joint's step-to-step power lies [Hz]",
-    "steady_contact_force_N": "mean contact force on the wall along x, last 0.5 s [N]",
+    "steady_contact_force_N": "mean contact force on the wall along its normal, last 0.5 s [N]",
     "max_contact_force_N": "largest contact force magnitude on the wall [N]",
     "contact_fraction": "fraction of samples with the tool on the wall",
     "force_reference_N": "the commanded force along the wall's normal [N]",
-    "force_ripple_std_N": "std of the contact force along x, last 0.5 s [N]",
-    "force_ripple_p2p_N": "peak-to-peak of the contact force along x, last 0.5 s [N]",
+    "force_ripple_std_N": "std of the contact force along the normal, last 0.5 s [N]",
+    "force_ripple_p2p_N": "peak-to-peak of the contact force along the normal, last 0.5 s [N]",
     "force_chatter_N": "period-2 alternation of the contact force, last 0.5 s [N]",
-    "steady_measured_force_N": "mean wrist-sensor force along x, last 0.5 s [N]",
+    "steady_measured_force_N": "mean wrist-sensor force along the normal, last 0.5 s [N]",
     "steady_force_error_N": "steady contact force minus the reference [N]",
     "force_reached": "1 if the steady contact force is within 5 % of the reference",
-    "rms_tangential_error_mm": "rms of |x_d - x| along the wall (y, z) [mm]",
+    "rms_tangential_error_mm": "rms of the norm of x_d - x along the wall's face (y_S, z_S) [mm]",
     "max_tangential_error_mm": "largest tangential error [mm]",
+    "time_to_contact_s": "time of the first contact with the wall [s] (inf: none)",
+    "impact_peak_force_N": "largest normal contact force of the first contact's transient [N]",
+    "force_settling_time_s": "from first contact until the normal force stays within 2 % of "
+    "the reference for 0.2 s [s] (inf: it does not)",
     "wall_time_s": "wall-clock time of the simulation [s]",
     "real_time_factor": "simulated seconds per wall-clock second",
 }
@@ -89,11 +93,61 @@ class Result:
     """The controller's sampling period [s] (the plant's step when it runs every step)."""
     force_reference: float = 0.0
     """The commanded contact force [N] along the wall's normal, in force scenarios."""
+    surface: np.ndarray | None = None
+    """R_WS (3 x 3), the surface frame: its x is the wall's normal n, its y
+    and z lie along the face (`drake_control.robots.wall.surface_frame`)."""
+    ramp_time: float = 0.0
+    """[s] of the force reference's rise after contact (the first contact's transient)."""
 
     @property
-    def force_axis(self) -> int | None:
-        """The column of the wall's normal (x) in the task signals, in force scenarios."""
-        return self.axes.index("x") if self.family == "force" else None
+    def normal(self) -> np.ndarray:
+        """n (3,), the wall's unit normal (+x where no surface frame is known)."""
+        return np.array([1.0, 0.0, 0.0]) if self.surface is None else self.surface[:, 0]
+
+    @property
+    def force_normal(self) -> np.ndarray:
+        """The contact force on the wall along its normal n (T,) [N]."""
+        return self.force_contact @ self.normal
+
+    def along_normal(self, task_vectors: np.ndarray) -> np.ndarray:
+        """The component along n of task-space vectors (T, m) (a task force, a
+        pose difference): their position rows' world components dotted with n."""
+        rows = [i for i, a in enumerate(self.axes) if a in ("x", "y", "z")]
+        n = self.normal[["xyz".index(self.axes[i]) for i in rows]]
+        return np.asarray(task_vectors)[:, rows] @ n
+
+    def tangential(self, task_vectors: np.ndarray) -> np.ndarray:
+        """The part along the face (surface frame y, z) of task-space position
+        vectors (T, m), in world coordinates (T, 3)."""
+        rows = [i for i, a in enumerate(self.axes) if a in ("x", "y", "z")]
+        world = np.zeros((len(task_vectors), 3))
+        world[:, ["xyz".index(self.axes[i]) for i in rows]] = np.asarray(task_vectors)[:, rows]
+        return world - np.outer(world @ self.normal, self.normal)
+
+    def surface_signals(self) -> dict[str, np.ndarray]:
+        """The force scenarios' signals in the surface frame S (x_S = n): the
+        contact, measured and desired forces along n (T, 1) and, where a pose
+        trajectory x_d is logged, x_d - x along the face, on its `face_axes`
+        (y_S, z_S where the task spans them) [m]."""
+        out = {
+            "force_contact_normal": self.force_normal[:, None],
+            "force_measured_normal": self.along_normal(self.force_measured)[:, None],
+            "force_desired_normal": self.along_normal(self.force_desired)[:, None],
+        }
+        if self.x_trajectory is not None:
+            R_WS = np.eye(3) if self.surface is None else self.surface
+            error = self.tangential(self.x_trajectory - self.x) @ R_WS
+            out["tangential_error"] = error[:, ["xyz".index(a) for a in self.face_axes]]
+        return out
+
+    @property
+    def face_axes(self) -> list[str]:
+        """The surface frame's axes along the face ("y", "z": y_S, z_S) that the
+        task's position axes span (a planar task spans one)."""
+        R_WS = np.eye(3) if self.surface is None else self.surface
+        world = ["xyz".index(a) for a in self.axes if a in ("x", "y", "z")]
+        outside = [k for k in range(3) if k not in world]
+        return [a for k, a in ((1, "y"), (2, "z")) if np.allclose(R_WS[outside, k], 0.0)]
 
     def signals(self) -> dict[str, np.ndarray]:
         """Returns every (T, k) signal by name, time first, for CSV and plots."""
@@ -110,6 +164,8 @@ class Result:
             "actuation": self.actuation,
         }
         out.update(names)
+        if self.family == "force":
+            out.update(self.surface_signals())
         return out
 
 
@@ -166,6 +222,8 @@ def make_result(scenario, context: Context, wall_time: float) -> Result:
         ],
         control_period=control_period(config),
         force_reference=config.force_reference,
+        surface=scenario.surface,
+        ramp_time=config.force.ramp_time,
     )
     result.metrics = compute_metrics(result)
     result.metrics["wall_time_s"] = wall_time
@@ -263,17 +321,54 @@ def _contact_metrics(result: Result) -> dict[str, float]:
     steady = result.t >= result.t[-1] - STEADY_WINDOW
     magnitude = np.linalg.norm(result.force_contact, axis=1)
     return {
-        "steady_contact_force_N": float(np.mean(result.force_contact[steady, 0])),
+        "steady_contact_force_N": float(np.mean(result.force_normal[steady])),
         "max_contact_force_N": float(magnitude.max()),
-        "contact_fraction": float(np.mean(magnitude > 1e-6)),
+        "contact_fraction": float(np.mean(magnitude > CONTACT_FORCE)),
+    }
+
+
+CONTACT_FORCE = 1e-6
+"""[N] A contact force above this is contact."""
+IMPACT_WINDOW = 1.0
+"""[s] The first contact's transient: from the contact to the end of the
+force reference's rise plus this."""
+SETTLING_BAND = 0.02
+"""The normal force has settled once it stays within this share of the reference ..."""
+SETTLING_HOLD = 0.2
+"""[s] ... for this long (or to the end of the run): a later disturbance, a
+moving face, is not the first contact's."""
+
+
+def _first_contact_metrics(result: Result) -> dict[str, float]:
+    """When the tool first touches the wall, the peak of that transient, and
+    how long the force takes to settle within 2 % of the reference."""
+    force, t = result.force_normal, result.t
+    touching = np.flatnonzero(np.linalg.norm(result.force_contact, axis=1) > CONTACT_FORCE)
+    if not touching.size:
+        return {
+            "time_to_contact_s": np.inf,
+            "impact_peak_force_N": 0.0,
+            "force_settling_time_s": np.inf,
+        }
+    first = touching[0]
+    transient = (t >= t[first]) & (t <= t[first] + result.ramp_time + IMPACT_WINDOW)
+    outside = np.abs(force - result.force_reference) > SETTLING_BAND * abs(result.force_reference)
+    # Samples outside the band before each sample, and the end of its hold window.
+    before = np.concatenate([[0], np.cumsum(outside)])
+    ends = np.searchsorted(t, t + SETTLING_HOLD, side="right")
+    stays = (before[ends] - before[:-1] == 0) & (np.arange(t.size) >= first)
+    settled = np.flatnonzero(stays)
+    return {
+        "time_to_contact_s": float(t[first]),
+        "impact_peak_force_N": float(force[transient].max()),
+        "force_settling_time_s": float(t[settled[0]] - t[first]) if settled.size else np.inf,
     }
 
 
 def _force_metrics(result: Result, stride: int) -> dict[str, float]:
-    normal = result.force_axis
     steady = result.t >= result.t[-1] - STEADY_WINDOW
     reference = result.force_reference
-    contact = result.force_contact[:, 0]
+    contact = result.force_normal
     metrics = _contact_metrics(result)
     mean_contact = metrics["steady_contact_force_N"]
     metrics |= {
@@ -281,14 +376,16 @@ def _force_metrics(result: Result, stride: int) -> dict[str, float]:
         "force_ripple_std_N": float(np.std(contact[steady])),
         "force_ripple_p2p_N": float(np.ptp(contact[steady])),
         "force_chatter_N": float(alternation(contact[steady][::stride, None])[0]),
-        "steady_measured_force_N": float(np.mean(result.force_measured[steady, normal])),
+        "steady_measured_force_N": float(
+            np.mean(result.along_normal(result.force_measured)[steady])
+        ),
         "steady_force_error_N": mean_contact - reference,
     }
     reached = abs(mean_contact - reference) <= FORCE_TOLERANCE * max(abs(reference), 1e-9)
     metrics["force_reached"] = float(reached)
     if result.x_trajectory is not None:
-        tangential = [i for i, a in enumerate(result.axes) if a in ("y", "z") and i != normal]
-        error = np.linalg.norm(result.x_trajectory[:, tangential] - result.x[:, tangential], axis=1)
+        error = np.linalg.norm(result.tangential(result.x_trajectory - result.x), axis=1)
         metrics["rms_tangential_error_mm"] = float(_rms(error)) * 1e3
         metrics["max_tangential_error_mm"] = float(error.max()) * 1e3
+    metrics |= _first_contact_metrics(result)
     return metrics

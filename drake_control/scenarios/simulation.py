@@ -51,7 +51,8 @@ class HealthCheck:
         self._speed_limit = np.where(np.isfinite(limits), self.speed_factor * limits, 1e3)
         self._tip = tool_tip_frame(plant, scenario.robot_instance)
         self._tip_radius = scenario.tip_radius
-        self._surface_x = scenario.config.wall.surface_x
+        self._normal = scenario.config.wall.unit_normal
+        self._wall = plant.GetBodyByName("wall", plant.GetModelInstanceByName("wall"))
         self._n = scenario.q0.size
 
     def __call__(self, root_context) -> str | None:
@@ -69,9 +70,11 @@ class HealthCheck:
                 f"joint {joint + 1} reached {v[joint]:.3g} rad/s, more than {self.speed_factor:g} "
                 f"times its speed limit, by t = {t:.3f} s: the loop is unstable"
             )
-        depth = (
-            self._tip.CalcPoseInWorld(context).translation()[0] + self._tip_radius - self._surface_x
-        )
+        # Along the normal, from the face (the wall body's frame is on it; a
+        # moving face's where it is now).
+        tip = self._tip.CalcPoseInWorld(context).translation()
+        face = self._wall.EvalPoseInWorld(context).translation()
+        depth = (tip - face) @ self._normal + self._tip_radius
         if depth > self.max_penetration:
             return (
                 f"the tool tip is {100 * depth:.1f} cm inside the wall (more than "

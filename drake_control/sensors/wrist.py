@@ -1,7 +1,8 @@
 """The wrist force/torque sensor: the weld's reaction force as the task force f.
 
 Sign convention: f is what the tool exerts on the environment (pushing into
-the wall gives +x), dual to the pose x (see `TaskSpace.task_force`).
+the default wall gives +x; into any face, +n along its normal), dual to the
+pose x (see `TaskSpace.task_force`).
 """
 
 from __future__ import annotations
