@@ -95,8 +95,9 @@ def test_a_5_ms_control_period_still_converges_with_the_default_gains(name):
     fast = simulate(load_scenario(name, robot="planar2"))
     slow = simulate(load_scenario(name, robot="planar2", control_period=0.005))
     # Sampling and holding u for 5 ms costs at most 2.5 times the error (plus
-    # 0.05 rad / 0.5 mm for the laws that track to within a hair at 1 kHz).
-    for key, slack in (("rms_joint_error_rad", 0.05), ("rms_position_error_mm", 0.5)):
+    # 0.005 rad / 0.05 mm for the laws that track to within a hair at 1 kHz:
+    # measured at most 0.0004 rad and 0.04 mm at 5 ms).
+    for key, slack in (("rms_joint_error_rad", 0.005), ("rms_position_error_mm", 0.05)):
         assert slow.metrics[key] < 2.5 * fast.metrics[key] + slack, (key, slow.metrics[key])
     if "force_reached" in fast.metrics:
         assert slow.metrics["force_reached"] == 1.0

@@ -164,7 +164,10 @@ def test_inverse_jacobian_at_rest_balances_gravity_with_a_steady_error(
 
 @pytest.mark.slow
 def test_pure_transposed_jacobian_law_settles_through_joint_damping(robot):
-    """Without any damping term, 7.23 comes to rest only through the joints' viscous friction."""
+    """Without any damping term, 7.23 comes to rest only through the joints' viscous friction.
+
+    After 12 s arm6 is still settling (0.001 rad/s, the balance off by 0.08 of
+    16 N m); the bounds are set by it, planar2 is at rest (1e-6 rad/s, 3e-5 N m)."""
     scenario, result = _settled("task-transposed-jacobian", robot, duration=12.0)
     J, error, g = _static_balance(scenario, result)
     assert np.abs(result.v[-1]).max() < 0.02
