@@ -168,9 +168,10 @@ def default_path(design: Design) -> Path:
     return path
 
 
-def read_design(path: str | Path) -> Design:
-    """The design a results file was written for."""
-    identity, *_ = _read(Path(path))
+def read_design(path: str | Path, origin: str = "") -> Design:
+    """The design a results file was written for (InputError, `origin` first,
+    for what is not a results file)."""
+    identity, *_ = _read(Path(path), origin)
     return Design.from_identity(identity)
 
 

@@ -157,14 +157,14 @@ def _sweep(args) -> int:
     if args.resume and args.csv and Path(args.csv) != Path(args.resume):
         raise UsageError("--resume FILE appends to FILE: leave out --csv")
     if args.resume and not (args.name or args.config or args.vary):
-        study = read_design(args.resume)  # the design the file holds
+        study = read_design(args.resume, "--resume ")  # the design the file holds
     elif not args.vary:
         raise UsageError("give at least one --vary KEY=VALUES (or --resume FILE)")
     else:
         varies = [parse_vary(spec) for spec in args.vary]
         study = Design(config_from(args), varies, args.seeds, args.samples, args.sample_seed)
     total = len(study.points)  # refuses bad keys and values before any run
-    path = Path(args.resume) if args.resume else writable(args.csv, "--csv") or default_path(study)
+    path = Path(args.resume) if args.resume else writable(args.csv or default_path(study), "--csv")
     results = ResultsFile(path, study, resume=bool(args.resume))
     done = f", {results.count} already there" if args.resume else ""
     print(f"sweep of {title(study.base)}: {total} points, rows to {path}{done}", flush=True)
