@@ -337,3 +337,28 @@ def test_sweep_plots_show_the_metric_and_mark_failed_points(tmp_path):
     np.testing.assert_array_equal(lines.get_lines()[0].get_ydata(), [1.0, 2.0, 3.0])
     with pytest.raises(InputError, match="unknown metric 'nope'"):
         plot_sweep(_rows(["a"]), ["a"], metric="nope")
+
+
+def test_the_end_table_shows_the_keys_the_status_and_the_headline_metrics():
+    from drake_control.analysis.studies import TABLE_ROWS, report
+
+    base = load_scenario("force-direct", robot="planar2", duration=0.2)
+    study = Design(base, (parse_vary("force_reference=5,10,15"),), seeds=2)
+    rows = _fake_rows(study)
+    lines = report(rows, study, metric="max_contact_force_N", lost_workers=1, reruns=2)
+    assert lines[0] == "5 points ok, 1 failed; 1 workers lost, 2 points rerun"
+    header = lines[1].split()
+    assert header == [
+        "force_reference",
+        "seed",
+        "status",
+        "max_contact_force_N",  # --metric first, though no row has it
+        "steady_contact_force_N",
+        "force_ripple_std_N",
+    ]
+    assert lines[2].split() == ["5", "0", "ok", "0.333333", "nan"]
+    assert lines[3].split()[:3] == ["5", "1", "diverged:"], "a failed row has no metrics"
+    assert len(lines) == 2 + 6
+    many = Design(base, (parse_vary(f"force_reference=1:100:{TABLE_ROWS + 5}"),))
+    long = report(_fake_rows(many), many)
+    assert len(long) == 2 + TABLE_ROWS + 1 and long[-1] == "... 5 more rows"
