@@ -44,7 +44,8 @@ import dataclasses
 import math
 
 import numpy as np
-from pydrake.systems.framework import Context, InputPort, LeafSystem
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder, InputPort, LeafSystem
+from pydrake.systems.primitives import Demultiplexer
 
 from drake_control._systems import weak_callback
 from drake_control.errors import InputError
@@ -115,7 +116,7 @@ def _number(name: str, value, strictly_positive: bool | None = None):
         raise InputError(f"{name} must be >= 0, got {value}")
 
 
-class ContactApproach(LeafSystem):
+class ContactApproach(Diagram):
     """Approach at v_t, then v_a; brake at a_b on contact; hand the force over to the admittance.
 
     .. pydrake_system::
@@ -132,10 +133,12 @@ class ContactApproach(LeafSystem):
 
     The outputs are task vectors in the surface frame (m): the approach's
     offset along the normal (its slot `axis`) with its derivatives, and the
-    force reference of the admittance. The state is numeric and discrete
-    (updated every `period`): the four outputs, and the mode [in contact (0
-    or 1), contact time, force at contact, time since the force fell below
-    the release threshold (-1: it has not)].
+    force reference of the admittance. Its state is numeric and discrete
+    (updated every `period`, one group): the four outputs, then the mode [in
+    contact (0 or 1), contact time, force at contact, time since the force
+    fell below the release threshold (-1: it has not)]; a Demultiplexer
+    splits it into the outputs (one read and one write of the state per
+    update: each call into Drake costs microseconds from Python).
 
     Args:
         num_axes: m, the size of the task vectors.
@@ -148,56 +151,71 @@ class ContactApproach(LeafSystem):
         super().__init__()
         if int(num_axes) != num_axes or num_axes < 1:
             raise InputError(f"num_axes must be a whole number >= 1, got {num_axes}")
-        m = self._m = int(num_axes)
+        m = int(num_axes)
         if int(axis) != axis or not 0 <= axis < m:
             raise InputError(f"axis must be a slot of the task vectors, 0 to {m - 1}; got {axis}")
         _number("period", period, strictly_positive=True)
         self.design, self.period, self.axis = design, float(period), int(axis)
-        self._measured_force = self.DeclareVectorInputPort("measured_force", m)
-        self._admittance_velocity = self.DeclareVectorInputPort("admittance_velocity", m)
-        self._groups = [self.DeclareDiscreteState(m) for _ in range(4)]
-        self._mode = self.DeclareDiscreteState([0.0, 0.0, 0.0, -1.0])
-        self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, weak_callback(self._Update))
-        self._outputs = [
-            self.DeclareStateOutputPort(name, group)
-            for name, group in zip(
-                ("pose", "velocity", "acceleration", "desired_force"), self._groups, strict=True
-            )
-        ]
+        builder = DiagramBuilder()
+        core = builder.AddNamedSystem("approach", _Approach(m, design, self.period, self.axis))
+        split = builder.AddNamedSystem("outputs", Demultiplexer([m, m, m, m, len(_MODE)]))
+        builder.Connect(core.get_output_port(), split.get_input_port())
+        for name in ("measured_force", "admittance_velocity"):
+            builder.ExportInput(core.GetInputPort(name), name)
+        for i, name in enumerate(("pose", "velocity", "acceleration", "desired_force")):
+            builder.ExportOutput(split.get_output_port(i), name)
+        builder.BuildInto(self)
 
     def get_input_port_measured_force(self) -> InputPort:
-        return self._measured_force
+        return self.GetInputPort("measured_force")
 
     def get_input_port_admittance_velocity(self) -> InputPort:
-        return self._admittance_velocity
+        return self.GetInputPort("admittance_velocity")
 
     def get_output_port_pose(self):
-        return self._outputs[0]
+        return self.GetOutputPort("pose")
 
     def get_output_port_velocity(self):
-        return self._outputs[1]
+        return self.GetOutputPort("velocity")
 
     def get_output_port_acceleration(self):
-        return self._outputs[2]
+        return self.GetOutputPort("acceleration")
 
     def get_output_port_desired_force(self):
-        return self._outputs[3]
+        return self.GetOutputPort("desired_force")
+
+
+_MODE = [0.0, 0.0, 0.0, -1.0]
+"""The mode's initial value: out of contact, never released."""
+
+
+class _Approach(LeafSystem):
+    """`ContactApproach`'s update: its state [pose, velocity, acceleration,
+    desired force (m each), mode (4)] in one discrete group, its output."""
+
+    def __init__(self, m: int, design: ApproachDesign, period: float, axis: int):
+        super().__init__()
+        self.design, self.period, self.axis, self._m = design, period, axis, m
+        self._measured_force = self.DeclareVectorInputPort("measured_force", m)
+        self._admittance_velocity = self.DeclareVectorInputPort("admittance_velocity", m)
+        group = self.DeclareDiscreteState(np.concatenate([np.zeros(4 * m), _MODE]))
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, weak_callback(self._Update))
+        self.DeclareStateOutputPort("state", group)
 
     def _Update(self, context: Context, state):
         """One period: the contact mode from the contact force, then the
         reference's speed toward its target (`_free_speed` in free space, 0
         in contact) within the acceleration and braking limits, its offset,
         and the force reference."""
-        design, t, T = self.design, context.get_time(), self.period
-        offset, speed, acceleration, _ = (
-            context.get_discrete_state(g).get_value()[self.axis] for g in self._groups
-        )
+        design, t, T, axis, m = self.design, context.get_time(), self.period, self.axis, self._m
+        z = context.get_discrete_state(0).CopyToVector()
+        offset, speed, acceleration = z[axis], z[m + axis], z[2 * m + axis]
         # The reading of the period before, less the tool's inertia then.
-        force = float(self._measured_force.Eval(context)[self.axis])
+        force = float(self._measured_force.Eval(context)[axis])
         force -= design.tool_mass * acceleration
-        mode = self._next_mode(t, force, *context.get_discrete_state(self._mode).get_value())
+        mode = self._next_mode(t, force, *z[4 * m :].tolist())
         in_contact, contact_time, contact_force, _ = mode
-        own = 0.0 if in_contact else float(self._admittance_velocity.Eval(context)[self.axis])
+        own = 0.0 if in_contact else float(self._admittance_velocity.Eval(context)[axis])
         # Braking on contact; in free space speeding up and slowing down alike.
         up = design.acceleration * T
         down = design.braking * T if in_contact else up
@@ -215,12 +233,12 @@ class ContactApproach(LeafSystem):
             elapsed = t + T - contact_time
             rise = 1.0 if design.ramp_time == 0 else minimum_jerk(elapsed / design.ramp_time)[0]
             reference = contact_force + (design.force_reference - contact_force) * rise
+        # Only the normal's slot moves; the others stay at their zeros.
         values = (next_offset, next_speed, next_acceleration, reference)
-        for group, value in zip(self._groups, values, strict=True):
-            vector = np.zeros(self._m)
-            vector[self.axis] = value
-            state.set_value(group, vector)
-        state.set_value(self._mode, mode)
+        for k, value in enumerate(values):
+            z[k * m + axis] = value
+        z[4 * m :] = mode
+        state.get_mutable_vector(0).SetFromVector(z)
 
     def _next_mode(self, t, force, in_contact, contact_time, contact_force, below_since):
         """[in contact, contact time, force at contact, below since] after the
