@@ -29,7 +29,7 @@ QUANTILES = (0.05, 0.5, 0.95)
 HEADLINE = {
     "joint": ("rms_joint_error_rad", "max_abs_actuation"),
     "task": ("rms_position_error_mm", "max_abs_actuation"),
-    "force": ("steady_contact_force_N", "force_ripple_std_N", "max_contact_force_N"),
+    "force": ("steady_contact_force_N", "force_ripple_std_N", "impact_peak_force_N"),
 }
 """The few metrics a sweep's table shows by the scenarios' family, after ``--metric``."""
 
