@@ -120,7 +120,8 @@ class SweepProgress:
     lost_workers: int
     """Workers the cluster lost (not the sweep's own restarts)."""
     reruns: int
-    """Points that were running, or finished but not yet collected, on a lost worker."""
+    """Points a lost worker held (running, waiting there, or finished and not
+    yet collected), which Dask runs again elsewhere."""
     seconds_left: float
 
 
