@@ -27,8 +27,9 @@ anew, and it ignores SIGINT, since the fork server was started with SIGINT
 ignored: a Ctrl-C reaches only this process, which closes the cluster. The
 sweep restarts a worker after `POINTS_PER_WORKER` points, which bounds its
 memory: pydrake 1.51 never frees a built Python system (about 2.5 MB a
-build). It first collects every point already finished, since a restart
-drops the results a worker holds.
+build). It first collects every point the worker has finished (those the
+scheduler says it holds included), since a restart drops the results a
+worker holds; the point it had just started runs again elsewhere.
 """
 
 from __future__ import annotations
@@ -430,6 +431,7 @@ class _Runner:
         self.pending = {future.key: i for future, i in zip(futures, todo, strict=True)}
         try:
             self._collect(as_completed(futures, with_results=True))
+            self._count_losses()  # events after the last point
         finally:
             with contextlib.suppress(Exception):  # else the scheduler logs its event of
                 self.client.unsubscribe_topic("all")  # this client's leaving to it, closed
@@ -438,11 +440,22 @@ class _Runner:
         for future, result in completed:
             worker = self._record(future, result)
             if worker is not None and self.runs[worker] >= POINTS_PER_WORKER and self.pending:
-                # First the points already finished: a restart drops the results a
-                # worker holds, and Dask would run those points again.
-                for other, other_result in completed.next_batch(block=False):
-                    self._record(other, other_result)
+                self._collect_held(completed, worker)
                 self._restart(worker)
+
+    def _collect_held(self, completed, worker: str):
+        """Collects the points `worker` has finished: a restart drops the results
+        a worker holds, and Dask would run those points again. First those
+        already here, then those the scheduler says it holds (on their way)."""
+        for future, result in completed.next_batch(block=False):
+            self._record(future, result)
+        try:
+            while {str(k) for k in self.client.has_what([worker]).get(worker, ())} & set(
+                self.pending
+            ):
+                self._record(*next(completed))
+        except OSError:
+            raise self._lost() from None
 
     def _lost(self) -> SchedulerLost:
         return SchedulerLost(self.address, _saved(self.file, self.rows), len(self.points))
