@@ -1,10 +1,11 @@
 """The MeshCat playback page of `drake-control run --html` in a real browser.
 
 The page is written by the CLI (`drake_control.cli.commands`); headless Debian
-Chromium renders it with WebGL through SwiftShader (DESIGN.md section 8).
+Chromium renders it with WebGL through SwiftShader (docs/design-facts.md,
+"Rendering the MeshCat page headless").
 
 Chromium is driven over ``--remote-debugging-pipe`` (the DevTools protocol on
-file descriptors 3 and 4) with the flags of DESIGN.md, instead of the one-shot
+file descriptors 3 and 4) with the flags of that section, instead of the one-shot
 ``--virtual-time-budget=8000 --screenshot=...`` command: on this machine that
 command hung (never exited) in about 1 run out of 5, a race in Chromium
 between virtual time and the page's ``fetch("data:...")`` of the scene
@@ -61,7 +62,8 @@ BODIES = {
 """The robot's bodies (models/*.sdf); each one carries visual geometry."""
 
 CHROMIUM_FLAGS = [*HEADLESS_FLAGS, f"--window-size={WIDTH},{HEIGHT}"]
-"""DESIGN.md section 8 (without the one-shot --virtual-time-budget/--screenshot)."""
+"""docs/design-facts.md, "Rendering the MeshCat page headless" (without the one-shot
+--virtual-time-budget/--screenshot)."""
 TIMEOUT = 120.0
 """Limit [s] of the whole browser session."""
 
