@@ -20,7 +20,7 @@ from drake_control.analysis.linearize import (
 from drake_control.analysis.predictions import elastic_normal_force
 from drake_control.scenarios.results import CHATTER_TOLERANCE
 
-OLD_DEFAULT = dict(admittance_mass=2.0, admittance_damping=300.0)
+OLD_DEFAULT = {"force.admittance_mass": 2.0, "force.admittance_damping": 300.0}
 """The force loop's admittance before the stability work: B_c = 2 kg, F_c = 300 N s/m."""
 
 
@@ -78,13 +78,23 @@ def test_the_old_admittance_chatters_and_the_analysis_says_so():
     """B_c = 2 kg on arm6 (task inertia 15 kg along x) at 25 N: the simulation
     alternates every step, the analysis finds the period-2 orbit, linearizes
     at its centre and reports an eigenvalue beyond -1; the default design
-    (B_c = Lambda_xx) neither chatters nor has one."""
-    config = load_scenario("force-direct", force_reference=25.0, duration=2.0, **OLD_DEFAULT)
+    (B_c = Lambda_xx) neither chatters nor has one.
+
+    The mean force is right once the orbit is periodic: the admittance's
+    state comes back every two steps, so its two force errors cancel and the
+    pair's mean is f_r exactly (measured 25.0000 N from 2.2 s on). The
+    window's 501 samples leave one of the +-2.8 N alternation unpaired,
+    2.8 / 501 = 0.006 N, hence 0.02 N. The run lasts 3 s: the chatter starts
+    at about 1.4 s (after contact at 0.75 s and the force's rise) and grows
+    until 2.2 s, and while it grows the pair's mean dips to 24.91 N; a 2 s
+    run averaged that growth (24.94 N since the approach of the contact
+    transitions moved the contact later)."""
+    config = load_scenario("force-direct", force_reference=25.0, duration=3.0, **OLD_DEFAULT)
     result = simulate(config)
     assert result.metrics["actuation_chatter_Nm"] > 100 * CHATTER_TOLERANCE
     assert result.metrics["chatter_frequency_Hz"] == pytest.approx(500.0, abs=5.0)
     assert result.metrics["force_ripple_std_N"] > 1.0  # while the mean is right:
-    assert result.metrics["steady_contact_force_N"] == pytest.approx(25.0, abs=0.05)
+    assert result.metrics["steady_contact_force_N"] == pytest.approx(25.0, abs=0.02)
     lin = linearize(config)
     assert lin.chatter_amplitude is not None
     assert lin.spectral_radius >= 1.0
