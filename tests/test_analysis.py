@@ -52,6 +52,10 @@ def test_free_space_eigenvalues_are_the_chapters_error_dynamics(robot, controlle
 def test_a_stable_force_loop_at_1_khz_has_a_radius_just_below_one(robot):
     lin = linearize(load_scenario("force-direct", robot=robot, duration=2.5))
     assert 0.99 < lin.spectral_radius < 1.0, format_report(lin)
+    # Every state has a label of its own, in words.
+    assert len(set(lin.state_labels)) == len(lin.state_labels) == len(lin.state_names)
+    words = {"joint 2 speed", "sensor force x", "admittance offset along n", "approach in contact"}
+    assert words <= set(lin.state_labels), lin.state_labels
     assert lin.chatter_amplitude is None
     # No mode near -1: the period-2 family is far inside the circle.
     negative = lin.eigenvalues[lin.eigenvalues.real < 0]

@@ -195,7 +195,8 @@ def test_the_pandas_force_loop_is_stable_and_its_self_motion_is_named():
     assert lin.spectral_radius < 1.0
     null_modes = [mode for mode in lin.modes() if mode.null_space]
     assert len(null_modes) == 1, [(m.eigenvalue, m.states) for m in lin.modes()]
-    assert all(name.startswith("plant ") for name in null_modes[0].states)
+    states = null_modes[0].states  # in the arm's joints: "joint 3 angle", "joint 5 speed"
+    assert all(x.startswith("joint ") and x.endswith((" angle", " speed")) for x in states)
     (predicted,) = {p.eigenvalue for p in lin.predictions if p.source.startswith("null-space")}
     s, s_predicted = np.log(null_modes[0].eigenvalue) / lin.period, np.log(predicted) / lin.period
     assert s_predicted == pytest.approx(-20.0)

@@ -56,7 +56,8 @@ class Mode:
     damping_ratio: float
     """-Re(s) / |s| of s = log(z) / P; negative for a growing mode."""
     states: tuple[str, ...]
-    """The states that dominate the eigenvector, largest first."""
+    """The states that dominate the mode (by participation), largest first,
+    in words (`Linearization.state_labels`)."""
     null_space: bool = False
     """Whether it is a self-motion of a redundant arm: the joints carry it,
     and their motion lies in the null space of the task Jacobian J."""
@@ -72,6 +73,7 @@ class Linearization:
     """The step map's period P [s]: the control period."""
     A: np.ndarray
     state_names: list[str]
+    """Each state's place in the diagram: "plant elbow_joint_q", "admittance/mass_damper[3]"."""
     eigenvalues: np.ndarray
     eigenvectors: np.ndarray
     predictions: list[Prediction]
@@ -92,6 +94,13 @@ class Linearization:
     None where the arm is not redundant."""
     admittance: tuple[float, float] | None = None
     """(B_c, F_c) of the admittance's normal axis, in force scenarios."""
+    state_labels: list[str] = dataclasses.field(default_factory=list)
+    """Each state in words: "joint 2 angle", "sensor force x (1 step back)",
+    "admittance offset along n", "held torque joint 3" (empty: the names)."""
+
+    def label(self, state: int) -> str:
+        """The state's label, or its name where there is none."""
+        return self.state_labels[state] if self.state_labels else self.state_names[state]
 
     @property
     def force_bandwidth_hz(self) -> float | None:
@@ -128,7 +137,7 @@ class Linearization:
                     magnitude=float(abs(z)),
                     frequency_hz=frequency,
                     damping_ratio=damping,
-                    states=tuple(self.state_names[j] for j in dominant),
+                    states=tuple(self.label(j) for j in dominant),
                     null_space=bool(self.null_space is not None and self.null_space[i]),
                 )
             )
@@ -151,7 +160,8 @@ def continuous_mode(z: complex, period: float) -> tuple[float, float]:
 
 
 class _NumericState:
-    """Reads and writes the full numeric state of a diagram's context, with names."""
+    """Reads and writes the full numeric state of a diagram's context, with
+    names (`names`: where each state is) and labels (`labels`: what it is)."""
 
     def __init__(self, scenario: Scenario, context: Context):
         diagram = scenario.diagram
@@ -162,20 +172,29 @@ class _NumericState:
                 "the closed loop has abstract state beyond the loggers' logs; it cannot "
                 "be linearized over numeric state alone"
             )
-        discrete, continuous = [], []
+        discrete, continuous, labels, continuous_labels = [], [], [], []
+        words = _StateWords(scenario)
         for path, system in _leaf_systems(diagram):
             sub = system.GetMyContextFromRoot(context)
             if system is scenario.plant:
                 plant_names = scenario.plant.GetStateNames(add_model_instance_prefix=False)
                 discrete += [f"plant {name}" for name in plant_names]
+                labels += words.plant()
                 continue
             groups = sub.num_discrete_state_groups()
             for g in range(groups):
                 label = path if groups == 1 else f"{path}[{g}]"
-                discrete += [f"{label}[{i}]" for i in range(sub.get_discrete_state(g).size())]
-            continuous += [f"{path} xc[{i}]" for i in range(sub.num_continuous_states())]
+                size = sub.get_discrete_state(g).size()
+                discrete += [f"{label}[{i}]" for i in range(size)]
+                labels += [words.of(path, i, size) or f"{label}[{i}]" for i in range(size)]
+            count = sub.num_continuous_states()
+            continuous += [f"{path} xc[{i}]" for i in range(count)]
+            continuous_labels += [
+                words.of(path, i, count) or f"{path} xc[{i}]" for i in range(count)
+            ]
         names = discrete + continuous
         self.names = names
+        self.labels = labels + continuous_labels
         if len(names) != self.get(context).size:
             raise AssertionError("state names do not match the state's size")
 
@@ -193,6 +212,72 @@ class _NumericState:
             start += group.size()
         if self._continuous:
             context.SetContinuousState(z[start:])
+
+
+_SENSOR_CHANNELS = ("torque x", "torque y", "torque z", "force x", "force y", "force z")
+"""The wrist sensor's reading: [torque; force] in its frame."""
+_APPROACH_KINDS = ("offset", "speed", "acceleration", "force reference")
+"""The approach's state: four task vectors (`drake_control.controllers.approach`) ..."""
+_APPROACH_MODE = ("in contact", "ramp start time", "ramp start force", "release time")
+"""... then its mode, these first."""
+
+
+class _StateWords:
+    """The states in a user's terms: "joint 2 speed", "sensor force x (1 step
+    back)", "admittance offset along n" (`Linearization.state_labels`); None
+    for a state it does not know (which keeps its name)."""
+
+    def __init__(self, scenario: Scenario):
+        self._scenario = scenario
+        task = scenario.task
+        surface = scenario.surface
+        default = surface is None or np.allclose(surface, np.eye(3))
+        first = next((i for i, a in enumerate(task.axes) if a in ("x", "y", "z")), None)
+        self._axes = [
+            "along n" if i == first else (a if default or a not in "xyz" else f"{a}_S")
+            for i, a in enumerate(task.axes)
+        ]
+
+    def plant(self) -> list[str]:
+        """The plant's states: the robot's joints (numbered from 1), the wall."""
+        plant, robot = self._scenario.plant, self._scenario.robot_instance
+        names = plant.GetStateNames(add_model_instance_prefix=False)
+        q_robot = plant.GetPositionNames(robot, add_model_instance_prefix=False)
+        v_robot = plant.GetVelocityNames(robot, add_model_instance_prefix=False)
+        out = []
+        for name in names:
+            if name in q_robot:
+                out.append(f"joint {q_robot.index(name) + 1} angle")
+            elif name in v_robot:
+                out.append(f"joint {v_robot.index(name) + 1} speed")
+            elif name.startswith("wall_motion"):
+                out.append("wall position" if name.endswith("_x") else "wall speed")
+            else:
+                out.append(f"plant {name}")
+        return out
+
+    def of(self, path: str, index: int, size: int) -> str | None:
+        """A state of the leaf system at `path`, of `size` states."""
+        m = len(self._axes)
+        if path.endswith("wrist_sensor/hold"):
+            lag = index // 6
+            back = f" ({lag} step{'s' if lag > 1 else ''} back)" if lag else ""
+            return f"sensor {_SENSOR_CHANNELS[index % 6]}{back}"
+        if path.endswith("wrist_sensor/tare") and size == 6:
+            return f"sensor tare {_SENSOR_CHANNELS[index]}"
+        if path.endswith("admittance/mass_damper") and size == 2 * m:
+            kind = "offset" if index < m else "speed"
+            return f"admittance {kind} {self._axes[index % m]}"
+        if path.endswith("approach/approach") and size > 4 * m:
+            if index < 4 * m:
+                return f"approach {_APPROACH_KINDS[index // m]} {self._axes[index % m]}"
+            k = index - 4 * m
+            return f"approach {_APPROACH_MODE[k] if k < len(_APPROACH_MODE) else f'mode {k}'}"
+        if path.endswith("force_deadband") and size == m:
+            return f"deadband {self._axes[index]}"
+        if path.rsplit("/", 1)[-1] == "dac":
+            return f"held torque joint {index + 1}"
+        return None
 
 
 def _leaf_systems(diagram, prefix: str = ""):
@@ -267,7 +352,7 @@ def linearize(
     participation[moving] = _participation(A[np.ix_(moving, moving)], eigenvalues, vectors)
     state.set(base, z)
     stiffness = contact_stiffness(scenario, base) if scenario.sensor is not None else None
-    null_space = _null_space_modes(scenario, state.names, z, eigenvectors, participation)
+    null_space = _null_space_modes(scenario, state.labels, z, eigenvectors, participation)
     return Linearization(
         time=at,
         period=period,
@@ -282,6 +367,7 @@ def linearize(
         chatter_amplitude=orbit,
         null_space=null_space,
         admittance=_admittance(scenario),
+        state_labels=state.labels,
     )
 
 
@@ -300,7 +386,7 @@ joint displacement dq (and likewise its joint velocity)."""
 
 
 def _null_space_modes(
-    scenario: Scenario, names: list[str], z: np.ndarray, vectors: np.ndarray, participation
+    scenario: Scenario, labels: list[str], z: np.ndarray, vectors: np.ndarray, participation
 ) -> np.ndarray | None:
     """Per eigenvalue, whether the mode lives in the arm's joints (half its
     participation or more) and moves them in the null space of the task
@@ -309,13 +395,13 @@ def _null_space_modes(
     n = task.model.num_positions()
     if n <= task.num_axes:
         return None
-    plant_rows = [i for i, name in enumerate(names) if name.startswith("plant ")]
-    q_rows, v_rows = plant_rows[:n], plant_rows[n : 2 * n]
+    q_rows = [labels.index(f"joint {k} angle") for k in range(1, n + 1)]
+    v_rows = [labels.index(f"joint {k} speed") for k in range(1, n + 1)]
     J = task.pose_and_jacobian(z[q_rows])[1]
     scale = np.linalg.norm(J, 2)
     out = np.zeros(vectors.shape[1], bool)
     for k in range(vectors.shape[1]):
-        if participation[plant_rows, k].sum() < 0.5:
+        if participation[q_rows + v_rows, k].sum() < 0.5:
             continue
         out[k] = all(
             np.linalg.norm(J @ part) <= NULL_SPACE_TOLERANCE * scale * np.linalg.norm(part)
@@ -435,7 +521,7 @@ def format_report(linearization: Linearization, modes: int = 8) -> str:
     if lin.chatter_amplitude is not None:
         worst = int(np.argmax(np.abs(lin.chatter_amplitude)))
         lines.append(
-            f"the simulation alternates every period there ({lin.state_names[worst]} by "
+            f"the simulation alternates every period there ({lin.label(worst)} by "
             f"+-{abs(lin.chatter_amplitude[worst]):.3g}): linearized at the orbit's centre"
         )
     if lin.contact_stiffness is not None:
