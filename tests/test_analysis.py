@@ -13,6 +13,7 @@ from pydrake.systems.analysis import InitializeParams, Simulator
 from drake_control import WallConfig, build_scenario, load_scenario, simulate
 from drake_control.analysis.linearize import (
     _NumericState,
+    assign_nearest,
     format_report,
     linearize,
     operating_point,
@@ -25,15 +26,20 @@ OLD_DEFAULT = {"force.admittance_mass": 2.0, "force.admittance_damping": 300.0}
 
 
 def _match(computed: np.ndarray, predicted: np.ndarray) -> np.ndarray:
-    """Relative distance |z_c - z_p| / |z_p| of each prediction to a distinct
-    computed eigenvalue (greedy, in the order of the predictions)."""
-    free = list(range(computed.size))
-    out = []
-    for z in predicted:
-        j = min(free, key=lambda k: abs(computed[k] - z))
-        free.remove(j)
-        out.append(abs(computed[j] - z) / max(abs(z), 1e-12))
-    return np.array(out)
+    """Relative distance |z_c - z_p| / |z_p| of each prediction to the computed
+    eigenvalue assigned to it one to one (`assign_nearest`)."""
+    pair = assign_nearest(predicted, computed)
+    assert (pair >= 0).all(), "fewer computed eigenvalues than predictions"
+    return np.abs(computed[pair] - predicted) / np.maximum(np.abs(predicted), 1e-12)
+
+
+def _clusters(values: np.ndarray, radius: float) -> list[np.ndarray]:
+    """The indices of `values` in groups linked by distances under `radius`
+    (single linkage): a lone value is a group of one."""
+    group = np.arange(values.size)
+    for i, j in zip(*np.nonzero(np.abs(values[:, None] - values[None, :]) < radius), strict=True):
+        group[group == group[j]] = group[i]
+    return [np.flatnonzero(group == g) for g in np.unique(group)]
 
 
 @pytest.mark.parametrize("controller", ["joint-inverse-dynamics", "task-inverse-dynamics"])
@@ -150,15 +156,40 @@ def test_the_unperturbed_step_map_continues_the_simulation_exactly():
     np.testing.assert_array_equal(state.get(restarted), state.get(context))
 
 
+CLUSTER = 5e-3
+"""Eigenvalues closer than this are one cluster of near-repeated roots."""
+
+
 @pytest.mark.slow
 def test_the_difference_step_does_not_matter(robot):
-    """1e-5 (the default) and 1e-6 give the same eigenvalues in contact: the
-    solver's tolerance does not show in the differences."""
+    """1e-5 (the default) and 1e-6 give the same loop in contact: the solver's
+    tolerance does not show in the differences.
+
+    Compared is what is well defined. At P = 1 ms inverse dynamics turns
+    7.40's critically damped (s + 40)^2 into the pair 0.967, 0.951 on every
+    axis alike: two m-fold eigenvalues, which the contact's coupling spreads
+    into clusters 2-3e-3 wide. In such a cluster each eigenvalue is ill
+    conditioned (nearly parallel eigenvectors): on arm6 the two steps move
+    one member by 2.2e-4 and the cluster's mean, the trace of A over the
+    cluster's invariant subspace, by 4e-6; each shift is the first-order
+    w^H dA v / w^H v of the two Jacobians' difference (to 10 %), not a
+    square-root split. So the eigenvalues are paired one to one
+    (`assign_nearest`; pairing in order paired 0.951672 with 0.951624, which
+    has its own partner within 1e-7), and a lone eigenvalue (none other
+    within CLUSTER) and each cluster's mean agree to 1e-4 (measured at most
+    3.2e-5 and 4e-6), each member of a cluster to 1e-3: 1 1/s of
+    s = log(z) / P, 2.5 % of the 40 1/s that the cluster comes from
+    (measured 2.2e-4)."""
     scenario = build_scenario(load_scenario("force-direct", robot=robot, duration=2.5))
-    coarse = linearize(scenario, epsilon=1e-5)
-    fine = linearize(scenario, epsilon=1e-6)
-    distance = _match(fine.eigenvalues, coarse.eigenvalues) * np.abs(coarse.eigenvalues)
-    assert distance.max() < 1e-4
+    coarse = linearize(scenario, epsilon=1e-5).eigenvalues
+    fine = linearize(scenario, epsilon=1e-6).eigenvalues
+    assert coarse.size == fine.size
+    paired = fine[assign_nearest(coarse, fine)]
+    for members in _clusters(coarse, CLUSTER):
+        where = f"the cluster {np.round(coarse[members], 6)} -> {np.round(paired[members], 6)}"
+        assert abs(paired[members].mean() - coarse[members].mean()) < 1e-4, where
+        bound = 1e-4 if members.size == 1 else 1e-3
+        assert np.abs(paired[members] - coarse[members]).max() < bound, where
 
 
 @pytest.mark.slow

@@ -40,8 +40,10 @@ from drake_control.scenarios.config import ScenarioConfig, control_period
 EPSILON = 1e-5
 """Relative perturbation of each state for the central differences: large
 enough that SAP's convergence tolerance does not show in the differences (at
-1e-7 it does, in contact), small enough for the linear regime (1e-6 and 1e-5
-agree to 1e-5 in contact)."""
+1e-8 it does, in contact: the means of clusters of near-repeated eigenvalues
+move by 1.3e-4), small enough for the linear regime (against 1e-6 on arm6 in
+contact, a lone eigenvalue and a cluster's mean agree to 3.3e-5, a member
+of such an ill-conditioned cluster to 2.2e-4)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,6 +148,36 @@ class Linearization:
     def nearest(self, z: complex) -> complex:
         """Returns the computed eigenvalue nearest to `z`."""
         return complex(self.eigenvalues[np.argmin(np.abs(self.eigenvalues - z))])
+
+
+def assign_nearest(targets, candidates) -> np.ndarray:
+    """Pairs each of `targets` with a distinct one of `candidates` (complex
+    numbers: predicted and computed eigenvalues, or two runs' eigenvalues).
+
+    Globally greedy: the closest pair of all first, both then out, then the
+    closest of what is left, and so on. Pairing the targets in their order,
+    each with the nearest candidate still free, gives an early target the
+    candidate that a later one sits on (of two near-equal eigenvalues); each
+    with its nearest, free or not, gives a repeated root one eigenvalue twice.
+
+    Returns:
+        Per target, the index of its candidate; -1 where none is left (more
+        targets than candidates).
+    """
+    targets = np.asarray(targets, complex).reshape(-1)
+    candidates = np.asarray(candidates, complex).reshape(-1)
+    out = np.full(targets.size, -1)
+    taken = np.zeros(candidates.size, bool)
+    left = min(targets.size, candidates.size)
+    distance = np.abs(targets[:, None] - candidates[None, :])
+    for flat in np.argsort(distance, axis=None, kind="stable"):
+        t, c = divmod(int(flat), candidates.size)
+        if out[t] < 0 and not taken[c]:
+            out[t], taken[c] = c, True
+            left -= 1
+            if not left:
+                break
+    return out
 
 
 def continuous_mode(z: complex, period: float) -> tuple[float, float]:
@@ -474,14 +506,13 @@ def _fixed_point(z0, z1, step, jacobian, A, names, iterations: int = 4):
 def _participation(A: np.ndarray, eigenvalues: np.ndarray, right: np.ndarray) -> np.ndarray:
     """Returns |v_i w_i| / |w . v| per state i and mode: the share of each mode in
     each state, from its right (v) and left (w) eigenvectors, whatever the
-    states' units. Left eigenvectors come from A^T, paired by eigenvalue (a
+    states' units. Left eigenvectors come from A^T, paired by eigenvalue
+    (`assign_nearest`; a
     delay line's defective eigenvalue 0 has no basis of right eigenvectors,
     so inverting them would not do)."""
     left_values, left = np.linalg.eig(A.T)
     out = np.zeros(right.shape)
-    free = list(range(left_values.size))
-    for k, z in enumerate(eigenvalues):
-        j = free.pop(int(np.argmin(np.abs(left_values[free] - z))))
+    for k, j in enumerate(assign_nearest(eigenvalues, left_values)):
         w, v = left[:, j], right[:, k]
         scale = abs(w @ v)
         out[:, k] = np.abs(w * v) / scale if scale > 1e-12 else np.abs(v) / np.abs(v).sum()
