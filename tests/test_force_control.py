@@ -130,15 +130,16 @@ def test_wrist_sensor_matches_ground_truth_and_reads_positive_when_pushing(robot
 @pytest.mark.slow
 @pytest.mark.parametrize("controller", ["force-direct", "force-parallel"])
 def test_the_run_starts_in_equilibrium(robot, controller, scenario_run):
-    """No start transient: the force reference rises from zero and the sensor
-    starts from the tool at rest, so over the first 50 ms (free space) no
-    torque moves by more than 0.01 N m a step and the sensor reads under
-    0.1 N (it used to jump by 22 N m and read 1.5 N)."""
+    """No start transient: the approach's acceleration comes at its jerk limit
+    and the sensor starts from the tool at rest, so over the first 50 ms
+    (free space) no torque moves by more than 0.1 N m a step (a ramp of
+    Lambda J T a step, 0.049 N m on arm6; the first design jumped by 22 N m)
+    and the sensor reads under 0.1 N (it read 1.5 N)."""
     result = scenario_run(controller, robot)
     start = result.t < 0.05
     assert np.abs(result.force_contact[start]).max() == 0.0, "free space"
     steps = np.abs(np.diff(result.actuation[start], axis=0)).max()
-    assert steps < 0.01, f"torque step {steps:.3g} N m"
+    assert steps < 0.1, f"torque step {steps:.3g} N m"
     assert np.abs(result.force_measured[start]).max() < 0.1
     assert result.force_desired[0].max() == 0.0
 

@@ -20,6 +20,7 @@ LAYERS = (
     "scenarios",
     "analysis",
     "reports",
+    "live",
     "cli",
 )
 """From the bottom: a module may import its own layer's and the ones before."""

@@ -16,7 +16,8 @@ stops, or the reference it has to reach anyway.
 * The design's estimate (`impact_peaks`): the approach of
   `drake_control.controllers.approach`, f_c its contact threshold, T_d two
   steps plus the sensor's delay (the sensor samples, the approach acts a
-  step later), a its braking a_b; and the hand-over, the force loop of 7.48
+  step later), a its braking a_b (reached within `BRAKE_RISE`); and the
+  hand-over, the force loop of 7.48
   on the surface, B_c s^2 + F_c s + k_e (k_e the surface's stiffness at the
   depth of f_r), following the reference's minimum-jerk rise from f_c to
   f_r: its peak, where the loop is underdamped, overshoots f_r
@@ -42,7 +43,7 @@ import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 
 from drake_control.analysis.predictions import elastic_normal_force
-from drake_control.controllers.approach import impact_bound
+from drake_control.controllers.approach import BRAKE_RISE, impact_bound
 from drake_control.references.trajectories import minimum_jerk
 from drake_control.robots.models import tool_tip_frame
 from drake_control.scenarios.builder import Scenario, normal_inertia
@@ -137,7 +138,9 @@ def impact_peaks(scenario: Scenario) -> ImpactPeaks:
     delay = (2 + config.sensor.delay_steps) * step
     v = design.approach_speed
     f_r = abs(config.force_reference)
-    stop = impact_bound(probe.force_at_depth, design.threshold, v, design.braking, delay)
+    stop = impact_bound(
+        probe.force_at_depth, design.threshold, v, design.braking, delay, BRAKE_RISE
+    )
     admittance, slot = scenario.admittance, scenario.approach.axis
     mass, damping = float(admittance.mass[slot]), float(admittance.damping[slot])
     handover = handover_peak(

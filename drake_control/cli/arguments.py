@@ -97,6 +97,7 @@ def make_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     commands.add_parser("list", help="list the scenarios and their defaults")
     _add_run(commands)
+    _add_live(commands)
     _add_analyze(commands)
     _add_sweep(commands)
     compare = commands.add_parser("compare", help="run the laws of one section side by side")
@@ -134,6 +135,32 @@ def _add_run(commands):
     run.add_argument("--plot", metavar="FILE", help="write a PNG of the signals")
     run.add_argument("--csv", metavar="FILE", help="write the signals as CSV (time first)")
     run.add_argument("--realtime", action="store_true", help="run at wall-clock speed")
+    run.add_argument(
+        "--inputs",
+        metavar="CSV",
+        help="replay the live inputs of a session's CSV (drake-control live --csv)",
+    )
+
+
+LIVE_DURATION = 600.0
+"""[s] How long `live` runs on a terminal without --duration (until Stop)."""
+
+
+def _add_live(commands):
+    live = commands.add_parser(
+        "live",
+        help="run a scenario at real time in MeshCat, tuned with sliders",
+        description="Runs one scenario at real time in MeshCat with sliders for its live "
+        "inputs (the force reference, the gains, the admittance, the wall, the slide's speed) "
+        "and buttons: tare, pause / resume, reset to the start, stop.",
+        epilog=f"On a terminal it runs until Stop (at most {LIVE_DURATION:g} s) unless "
+        "--duration is given; without one, the scenario's duration. --csv logs the inputs as "
+        "applied (live_<key> [unit] columns): 'drake-control run NAME --inputs FILE' replays "
+        "the session.",
+    )
+    _scenario(live)
+    live.add_argument("--csv", metavar="FILE", help="write the signals and live inputs as CSV")
+    live.add_argument("--plot", metavar="FILE", help="write a PNG of the signals")
 
 
 def _add_analyze(commands):

@@ -28,6 +28,7 @@ from drake_control.analysis.sweep import (
     start_fork_server,
 )
 from drake_control.cli.arguments import (
+    LIVE_DURATION,
     PLOT_FORMATS,
     UsageError,
     config_from,
@@ -39,6 +40,7 @@ from drake_control.cli.arguments import (
     writable,
 )
 from drake_control.errors import InputError, SimulationDiverged
+from drake_control.live.session import LiveSession
 from drake_control.reports.export import (
     comparison_table,
     metrics_path,
@@ -55,6 +57,7 @@ from drake_control.reports.plotting import (
 )
 from drake_control.robots.robot_file import robot_label
 from drake_control.scenarios.builder import build_scenario
+from drake_control.scenarios.live import InputSchedule
 from drake_control.scenarios.registry import COMPARE_REFERENCES, SCENARIOS, SECTIONS, resolve
 from drake_control.scenarios.results import CHATTER_TOLERANCE, METRICS, STEADY_WINDOW
 from drake_control.scenarios.simulation import simulate
@@ -215,6 +218,21 @@ def _analyze(args) -> int:
     return 0
 
 
+def _meshcat(shown: bool) -> Meshcat:
+    """A MeshCat server (its URL printed where `shown`), without Drake's own
+    "Meshcat listening..." line."""
+    logger = logging.getLogger("drake")  # pydrake's C++ log, to Python's logging
+    level = logger.level
+    logger.setLevel(logging.WARNING)
+    try:
+        meshcat = Meshcat()
+    finally:
+        logger.setLevel(level)
+    if shown:
+        print(f"MeshCat: {meshcat.web_url()}", flush=True)
+    return meshcat
+
+
 def _run(args) -> int:
     html, plot, csv = (
         writable(args.html, "--html"),
@@ -222,19 +240,11 @@ def _run(args) -> int:
         writable(args.csv, "--csv"),
     )
     config = resolve(config_from(args))
-
+    inputs = None if args.inputs is None else InputSchedule.from_csv(args.inputs)
     meshcat = None
     if not args.no_meshcat or html is not None:
-        logger = logging.getLogger("drake")  # pydrake's C++ log, to Python's logging
-        level = logger.level
-        logger.setLevel(logging.WARNING)  # not Drake's own "Meshcat listening..." line
-        try:
-            meshcat = Meshcat()
-        finally:
-            logger.setLevel(level)
-        if not args.no_meshcat:
-            print(f"MeshCat: {meshcat.web_url()}", flush=True)
-    scenario = build_scenario(config, meshcat=meshcat)
+        meshcat = _meshcat(shown=not args.no_meshcat)
+    scenario = build_scenario(config, meshcat=meshcat, inputs=inputs)
     if meshcat is not None:
         meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=False)
     result = simulate(
@@ -247,28 +257,67 @@ def _run(args) -> int:
     if meshcat is not None:
         meshcat.StopRecording()
         meshcat.PublishRecording()
-    print(f"{title(config)}, {config.duration:g} s")
-    print(format_metrics(result.metrics))
-    _warn(result.metrics)
+    _report(result, config, csv, plot)
     if html is not None:
         meshcat.SetCameraPose(*CAMERA)
         html.write_text(meshcat.StaticHtml())
         print(f"wrote {html}")
+    if meshcat is not None and not args.no_meshcat and sys.stdin.isatty():
+        input(f"The recording is published at {meshcat.web_url()}; press Enter to quit. ")
+    return 0
+
+
+def _report(result, config, csv: Path | None, plot: Path | None):
+    """The metrics and warnings of a run, and its CSV and plot where asked."""
+    print(f"{title(config)}, {result.t[-1]:g} s")
+    print(format_metrics(result.metrics))
+    _warn(result.metrics)
     if csv is not None:
         write_csv(result, csv)
         write_metrics_csv(result, metrics_path(csv))
         print(f"wrote {csv} (signals) and {metrics_path(csv)} (metrics)")
     if plot is not None:
-        plot_result(
-            result,
-            plot,
-            kind=SCENARIOS[config.controller].family,
-            title=title(config),
-        )
+        plot_result(result, plot, kind=SCENARIOS[config.controller].family, title=title(config))
         print(f"wrote {plot}")
-    if meshcat is not None and not args.no_meshcat and sys.stdin.isatty():
+
+
+def _live(args) -> int:
+    plot, csv = writable(args.plot, "--plot", PLOT_FORMATS), writable(args.csv, "--csv")
+    terminal = sys.stdin.isatty()
+    given = settings(args)
+    if terminal and "duration" not in given:
+        args.duration = LIVE_DURATION
+    config = resolve(config_from(args))
+    meshcat = _meshcat(shown=True)
+    session = LiveSession(config, meshcat)
+    print(
+        "Live: the sliders and buttons are in MeshCat's control panel; "
+        + ("Stop (or Ctrl-C) ends the session." if terminal else f"{config.duration:g} s."),
+        flush=True,
+    )
+    meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=True)
+    result = session.run(
+        progress=_progress_for(config, args.quiet, f"live {config.controller}"),
+    )
+    meshcat.StopRecording()
+    meshcat.PublishRecording()
+    _report(result, session.scenario.config, csv, plot)
+    if csv is not None:
+        again = shlex.join(["drake-control", "run", *_replay_arguments(args), "--inputs", str(csv)])
+        print(f"replay: {again}")
+    if terminal:
         input(f"The recording is published at {meshcat.web_url()}; press Enter to quit. ")
     return 0
+
+
+def _replay_arguments(args) -> list[str]:
+    """The scenario arguments of a live session, for its replay with `run`."""
+    out = [args.name] if args.name else ["--config", args.config]
+    for flag, values in (("--robot", [args.robot]), ("--set", args.set), ("--lock", args.lock)):
+        for value in values:
+            if value is not None:
+                out += [flag, value]
+    return [*out, "--duration", f"{args.duration:.17g}"] if args.duration else out
 
 
 def _compare(args) -> int:
@@ -333,6 +382,8 @@ def _command(args) -> int:
         return 0
     if args.command == "run":
         return _run(args)
+    if args.command == "live":
+        return _live(args)
     if args.command == "analyze":
         return _analyze(args)
     if args.command == "sweep":

@@ -74,6 +74,7 @@ class ModelBasedController(LeafSystem):
         n = model.num_velocities()
         self._n = n
         self._estimated_state = self.DeclareVectorInputPort("estimated_state", 2 * n)
+        self._gain_scale = None
         self._actuation = self.DeclareVectorOutputPort(
             "actuation",
             model.num_actuators(),
@@ -85,6 +86,27 @@ class ModelBasedController(LeafSystem):
     def model(self) -> MultibodyPlant:
         """The controller's own model of the robot."""
         return self._model
+
+    def DeclareGainScaleInputPort(self) -> InputPort:
+        """Adds the input ``gain_scale`` [s_p, s_d], which scales the law's Kp
+        and Kd while it runs (ours, beyond the chapter: live tuning; smooth
+        the scale upstream for a bumpless change). Call it before the
+        controller is wired into a diagram."""
+        if self._gain_scale is None:
+            self._gain_scale = self.DeclareVectorInputPort("gain_scale", 2)
+        return self._gain_scale
+
+    def get_input_port_gain_scale(self) -> InputPort:
+        if self._gain_scale is None:
+            raise RuntimeError("no gain_scale port: call DeclareGainScaleInputPort first")
+        return self._gain_scale
+
+    def _gain_scale_of(self, context: Context) -> tuple[float, float] | None:
+        """[s_p, s_d] from ``gain_scale``, or None without that port."""
+        if self._gain_scale is None:
+            return None
+        s_p, s_d = self._gain_scale.Eval(context)
+        return float(s_p), float(s_d)
 
     def get_input_port_estimated_state(self) -> InputPort:
         return self._estimated_state

@@ -70,14 +70,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Adder, Demultiplexer, LinearSystem, Multiplexer
 
-from drake_control._systems import as_gain, check_positive
+from drake_control._systems import as_gain, check_positive, weak_callback
 from drake_control.errors import InputError
 from drake_control.references.trajectories import ReferenceOutputs
 
-__all__ = ["ForceAdmittance", "ParallelComposition"]
+__all__ = ["ForceAdmittance", "ForceDeadband", "ParallelComposition"]
 
 
 class ForceAdmittance(ReferenceOutputs, Diagram):
@@ -182,6 +182,80 @@ class ForceAdmittance(ReferenceOutputs, Diagram):
 
     def get_input_port_measured_force(self):
         return self.GetInputPort("measured_force")
+
+
+class ForceDeadband(LeafSystem):
+    """A deadband with hysteresis on the admittance's force error (ours, beyond the chapter).
+
+    The error that reaches the admittance, e' (per selected axis), moves only
+    once the measured error e = f_r - f has moved `width` away from it:
+    e'_k = clip(e'_(k-1), e_k - width, e_k + width), a play (backlash) of
+    half-width `width`, which starts at 0. At rest a sensor offset under the
+    width moves nothing; beyond it e' follows e less the width, continuously
+    (no bump at the band's edge); in contact the force may rest up to
+    `width` off its reference. Placed between the measured force and the
+    admittance: its output is f' = f_r - e', the force the admittance sees.
+
+    .. pydrake_system::
+
+        name: ForceDeadband
+        input_ports:
+        - desired_force
+        - measured_force
+        output_ports:
+        - measured_force
+
+    Args:
+        num_axes: m, the size of the task vectors.
+        width: [N] the band's half-width, > 0.
+        selection: m booleans, the axes it acts on (default: all).
+        period: [s] of the update (the plant's step).
+    """
+
+    def __init__(self, num_axes: int, width: float, *, selection=None, period: float = 1e-3):
+        super().__init__()
+        m = _check_num_axes(num_axes)
+        self.width = float(check_positive("width", width, 1)[0])
+        self.period = float(check_positive("period", period, 1)[0])
+        self.selection = (
+            np.ones(m, bool) if selection is None else np.asarray(selection, bool).reshape(-1)
+        )
+        if self.selection.shape != (m,):
+            raise InputError(f"selection must have {m} booleans, got {self.selection.size}")
+        self._desired = self.DeclareVectorInputPort("desired_force", m)
+        self._measured = self.DeclareVectorInputPort("measured_force", m)
+        self._state = self.DeclareDiscreteState(m)
+        self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, weak_callback(self._Update))
+        self._output = self.DeclareVectorOutputPort(
+            "measured_force",
+            m,
+            weak_callback(self._CalcMeasured),
+            prerequisites_of_calc={self.all_input_ports_ticket(), self.xd_ticket()},
+        )
+
+    def get_input_port_desired_force(self):
+        return self._desired
+
+    def get_input_port_measured_force(self):
+        return self._measured
+
+    def get_output_port(self):
+        return self._output
+
+    def _played(self, context) -> tuple[np.ndarray, np.ndarray]:
+        """(f_r, e') at `context`: the played error of the selected axes."""
+        desired = self._desired.Eval(context)
+        error = desired - self._measured.Eval(context)
+        held = context.get_discrete_state(self._state).get_value()
+        played = np.clip(held, error - self.width, error + self.width)
+        return desired, np.where(self.selection, played, error)
+
+    def _Update(self, context, state):
+        state.set_value(self._state, self._played(context)[1])
+
+    def _CalcMeasured(self, context, output):
+        desired, played = self._played(context)
+        output.SetFromVector(desired - played)
 
 
 def _check_num_axes(num_axes) -> int:

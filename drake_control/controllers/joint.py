@@ -36,6 +36,14 @@ class _JointController(ModelBasedController):
     def get_input_port_desired_state(self) -> InputPort:
         return self._desired_state
 
+    def _gain_matrix(self, context: Context) -> np.ndarray:
+        """[Kp Kd], scaled by ``gain_scale`` where the controller has that port."""
+        scale = self._gain_scale_of(context)
+        if scale is None:
+            return self._gains
+        n = self._n
+        return self._gains * np.repeat(scale, n)
+
     def _state_error(self, context: Context, x: np.ndarray, use_reference_velocity: bool):
         """Returns [q_r - q; v_r - v], or [q_r - q; -v].
 
@@ -77,7 +85,8 @@ class JointPdController(_JointController):
 
     def _calc_actuation(self, context: Context) -> np.ndarray:
         x = self._estimated_state.Eval(context)
-        return self._gains @ self._state_error(context, x, self.use_reference_velocity)
+        e = self._state_error(context, x, self.use_reference_velocity)
+        return self._gain_matrix(context) @ e
 
 
 class JointPdGravityController(_JointController):
@@ -102,7 +111,7 @@ class JointPdGravityController(_JointController):
 
     def _calc_actuation(self, context: Context) -> np.ndarray:
         e = self._state_error(context, self._eval_state(context), False)
-        return self._gains @ e + self._gravity()
+        return self._gain_matrix(context) @ e + self._gravity()
 
 
 class JointInverseDynamicsController(_JointController):
@@ -146,4 +155,5 @@ class JointInverseDynamicsController(_JointController):
 
     def _calc_actuation(self, context: Context) -> np.ndarray:
         e = self._state_error(context, self._eval_state(context), True)
-        return self._inverse_dynamics(self._desired_acceleration.Eval(context) + self._gains @ e)
+        vdot = self._desired_acceleration.Eval(context) + self._gain_matrix(context) @ e
+        return self._inverse_dynamics(vdot)

@@ -45,6 +45,13 @@ class _TaskController(ModelBasedController):
                 f"m = {self._m} axes for n = {self._n} joints; give at most {self._n} task axes"
             )
 
+    def _gains_of(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
+        """(Kp, Kd), scaled by ``gain_scale`` where the controller has that port."""
+        scale = self._gain_scale_of(context)
+        if scale is None:
+            return self.kp, self.kd
+        return self.kp * scale[0], self.kd * scale[1]
+
     def _default_posture(self) -> np.ndarray:
         """q_0 where none is given: the model's default positions."""
         return self._model.GetPositions(self._model.CreateDefaultContext())
@@ -104,7 +111,8 @@ class TransposedJacobianController(_TaskController):
     def _calc_actuation(self, context: Context) -> np.ndarray:
         v = self._eval_state(context)[self._n :]
         x, J, _ = self.task.kinematics(self._model_context, with_bias=False)
-        f = self.kp * self._pose_error(context, x) - self.kd * (J @ v)
+        kp, kd = self._gains_of(context)
+        f = kp * self._pose_error(context, x) - kd * (J @ v)
         return J.T @ f
 
 
@@ -176,7 +184,8 @@ class InverseJacobianController(_TaskController):
                 inverse.singular_value_threshold,
                 inverse.max_damping,
             )
-        return self.kp * q_error - self.kd * v
+        kp, kd = self._gains_of(context)
+        return kp * q_error - kd * v
 
 
 class TaskPdGravityController(_TaskController):
@@ -210,7 +219,8 @@ class TaskPdGravityController(_TaskController):
     def _calc_actuation(self, context: Context) -> np.ndarray:
         v = self._eval_state(context)[self._n :]
         x, J, _ = self.task.kinematics(self._model_context, with_bias=False)
-        f = self.kp * self._pose_error(context, x) - self.kd * (J @ v)
+        kp, kd = self._gains_of(context)
+        f = kp * self._pose_error(context, x) - kd * (J @ v)
         return J.T @ f + self._gravity()
 
 
@@ -321,10 +331,11 @@ class TaskInverseDynamicsController(_TaskController):
         v = x_state[self._n :]
         x, J, Jdot_v = self.task.kinematics(self._model_context, v=v)
         velocity_error = self._desired_velocity.Eval(context) - J @ v
+        kp, kd = self._gains_of(context)
         x_ddot = (
             self._desired_acceleration.Eval(context)
-            + self.kd * velocity_error
-            + self.kp * self._pose_error(context, x)
+            + kd * velocity_error
+            + kp * self._pose_error(context, x)
         )
         if self.posture is None:
             y = self._inverse.solve(J, x_ddot - Jdot_v)

@@ -37,7 +37,8 @@ def csv_columns(result: Result) -> tuple[list[str], np.ndarray]:
     scenarios also in the surface frame S (x_S the wall's normal n, y_S and
     z_S along its face: `drake_control.robots.wall.surface_frame`), the
     forces along n (``force_contact_Sn [N]``) and the tangential error
-    x_d - x on y_S and z_S (``tangential_error_Sy [m]``).
+    x_d - x on y_S and z_S (``tangential_error_Sy [m]``); the live inputs
+    as applied (``live_force_reference [N]``).
     """
     names, columns = [], []
     for signal, values in result.signals().items():
@@ -57,6 +58,8 @@ def csv_columns(result: Result) -> tuple[list[str], np.ndarray]:
             labels = [f"{signal.removesuffix('_normal')}_Sn [N]"]
         elif signal == "tangential_error":
             labels = [f"{signal}_S{a} [m]" for a in result.face_axes]
+        elif signal in result.live:
+            labels = [signal]
         else:
             labels = [f"{signal}_{i + 1} [{_UNITS[signal]}]" for i in range(values.shape[1])]
         names += labels
@@ -67,7 +70,9 @@ def csv_columns(result: Result) -> tuple[list[str], np.ndarray]:
 def write_csv(result: Result, filename: str | Path):
     """Writes every signal of `result` to `filename` with a header row."""
     names, table = csv_columns(result)
-    np.savetxt(filename, table, delimiter=",", header=",".join(names), comments="", fmt="%.9g")
+    # The live inputs in full (a replay reads them back bit for bit).
+    formats = ["%.17g" if name in result.live else "%.9g" for name in names]
+    np.savetxt(filename, table, delimiter=",", header=",".join(names), comments="", fmt=formats)
 
 
 def metrics_path(filename: str | Path) -> Path:

@@ -6,20 +6,19 @@ the controllers believe the face is at `WallConfig.distance`, and
 """
 
 import dataclasses
+import math
 import numbers
 import xml.etree.ElementTree as ET
 
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import (
-    FixedOffsetFrame,
-    ModelInstanceIndex,
-    PdControllerGains,
-    PrismaticJoint,
-)
+from pydrake.multibody.tree import FixedOffsetFrame, ModelInstanceIndex, PrismaticJoint
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import MatrixGain, Multiplexer
 from pydrake.trajectories import PiecewisePolynomial
 
+from drake_control._systems import weak_callback
 from drake_control.errors import InputError
 from drake_control.references.trajectories import rest_to_rest
 from drake_control.robots.models import DRAKE_NAMESPACE, make_parser, models_dir
@@ -113,6 +112,12 @@ class WallConfig:
     motion: WallMotion = dataclasses.field(default_factory=WallMotion)
     """How the face moves along its normal."""
 
+    mount_stiffness: float | None = None
+    """[N/m] The spring that holds the face along its normal; None: rigid
+    (welded, or a moving face's stiff track, `RIGID_MOUNT`). A softer mount
+    gives under the force: the surface is then the contact's stiffness and
+    this spring in series."""
+
     def __post_init__(self):
         for name in ("distance", "offset", "hydroelastic_modulus", "dissipation", "friction"):
             value = getattr(self, name)
@@ -128,6 +133,16 @@ class WallConfig:
                 raise InputError(f"wall.{name} must be >= 0, got {getattr(self, name)}")
         unit_normal(self.normal)
         _check_motion(self)
+        if (
+            self.mount_stiffness is not None
+            and _real("wall.mount_stiffness", self.mount_stiffness) <= 0
+        ):
+            raise InputError(f"wall.mount_stiffness must be > 0 N/m, got {self.mount_stiffness}")
+
+    @property
+    def on_track(self) -> bool:
+        """Whether the face rides on a track (it moves, or its mount gives)."""
+        return bool(self.motion.kind) or self.mount_stiffness is not None
 
     @property
     def unit_normal(self) -> np.ndarray:
@@ -320,19 +335,19 @@ def on_face(point: np.ndarray, center: np.ndarray, normal, margin: float) -> np.
     return np.all(np.abs(along) <= 0.5 * WALL_SIZE - margin, axis=-1)
 
 
-MOTION_GAINS = (1e6, 1.5e4)
-"""(kp [N/m], kd [N s/m]) of the PD actuator that moves a moving face along its
-track: on the wall's 50 kg a critically damped 22 Hz, which gives 10 um
-under 10 N and lags a 1 Hz motion by 0.2 % of it (SAP fails to converge on
-a stiffer track)."""
+RIGID_MOUNT = 1e6
+"""[N/m] A rigid mount's spring (a moving face's track): on the wall's 50 kg,
+critically damped, 22 Hz; 10 um under 10 N, a 1 Hz motion followed within
+0.2 % (stiffer, its explicit step nears its limit at 1 kHz)."""
 
 
 def add_wall(
-    plant: MultibodyPlant, wall: WallConfig, face_center: np.ndarray | None = None
+    plant: MultibodyPlant, wall: WallConfig, face_center: np.ndarray | None = None, *, track=None
 ) -> ModelInstanceIndex:
-    """Adds the wall of `wall` to `plant` at `wall_pose`: welded to world, or for
-    a moving face on a prismatic joint along n ("wall_motion") driven by a
-    PD-controlled actuator (its desired state: `motion_trajectory`).
+    """Adds the wall of `wall` to `plant` at `wall_pose`: welded to world, or on
+    a track along n, the prismatic joint "wall_motion" with an actuator,
+    where the face moves or its mount gives (`WallConfig.on_track`) or
+    `track` asks for it (a face a user moves live); `WallMount` drives it.
 
     Returns:
         The model instance, named "wall".
@@ -340,11 +355,92 @@ def add_wall(
     (instance,) = make_parser(plant).AddModelsFromString(_wall_sdf(wall), "sdf")
     frame = plant.GetFrameByName("wall", instance)
     X_WF = wall_pose(wall, face_center)
-    if not wall.motion.kind:
+    if not (wall.on_track if track is None else track):
         plant.WeldFrames(plant.world_frame(), frame, X_WF)
         return instance
-    track = plant.AddFrame(FixedOffsetFrame("wall_track", plant.world_frame(), X_WF, instance))
-    joint = plant.AddJoint(PrismaticJoint("wall_motion", track, frame, [1.0, 0.0, 0.0]))
-    actuator = plant.AddJointActuator("wall_motion", joint)
-    actuator.set_controller_gains(PdControllerGains(p=MOTION_GAINS[0], d=MOTION_GAINS[1]))
+    rail = plant.AddFrame(FixedOffsetFrame("wall_track", plant.world_frame(), X_WF, instance))
+    joint = plant.AddJoint(PrismaticJoint("wall_motion", rail, frame, [1.0, 0.0, 0.0]))
+    plant.AddJointActuator("wall_motion", joint)
     return instance
+
+
+def mount_gains(stiffness: float, mass: float) -> np.ndarray:
+    """[k, 2 sqrt(k m)]: a mount of stiffness k, critically damped on the mass m."""
+    k = max(float(stiffness), 0.0)
+    return np.array([k, 2.0 * math.sqrt(k * mass)])
+
+
+class WallMount(Diagram):
+    """The spring and damper that hold a face on its track, along its normal.
+
+    ``u = k (s_d - s) + 2 sqrt(k m) (s'_d - s')`` (`mount_gains`): the face
+    (mass m) follows its target s_d (the motion plus the offset) through a
+    critically damped mount of stiffness k, a constant (one MatrixGain) or,
+    where `stiffness` is None, the input ``stiffness`` (a live value).
+    Explicit, one step late: stable while sqrt(k / m) T stays well under 2
+    (at 1e6 N/m and 1 kHz, 0.14).
+
+    .. pydrake_system::
+
+        name: WallMount
+        input_ports:
+        - wall_state
+        - target
+        - stiffness (where it is live)
+        output_ports:
+        - actuation
+
+    Args:
+        mass: m [kg], the face's body.
+        stiffness: k [N/m], or None for the input.
+    """
+
+    def __init__(self, mass: float, stiffness: float | None = None):
+        super().__init__()
+        self.mass = float(mass)
+        builder = DiagramBuilder()
+        if stiffness is None:
+            mount = builder.AddNamedSystem("mount", _LiveMount(self.mass))
+            builder.ExportInput(mount.GetInputPort("stiffness"), "stiffness")
+        else:
+            k, d = mount_gains(stiffness, self.mass)
+            mount = builder.AddNamedSystem("mount", MatrixGain(np.array([[-k, -d, k, d]])))
+        both = builder.AddNamedSystem("state_and_target", Multiplexer([2, 2]))
+        builder.ExportInput(both.get_input_port(0), "wall_state")
+        builder.ExportInput(both.get_input_port(1), "target")
+        builder.Connect(both.get_output_port(), mount.get_input_port(0))
+        builder.ExportOutput(mount.get_output_port(), "actuation")
+        builder.BuildInto(self)
+
+    def get_input_port_wall_state(self):
+        return self.GetInputPort("wall_state")
+
+    def get_input_port_target(self):
+        return self.GetInputPort("target")
+
+    def get_input_port_stiffness(self):
+        return self.GetInputPort("stiffness")
+
+    def get_output_port(self):
+        return self.GetOutputPort("actuation")
+
+
+class _LiveMount(LeafSystem):
+    """`WallMount`'s law with k from the input ``stiffness``."""
+
+    def __init__(self, mass: float):
+        super().__init__()
+        self.mass = mass
+        self._both = self.DeclareVectorInputPort("state_and_target", 4)
+        self._stiffness = self.DeclareVectorInputPort("stiffness", 1)
+        self.DeclareVectorOutputPort(
+            "actuation",
+            1,
+            weak_callback(self._CalcActuation),
+            prerequisites_of_calc={self.all_input_ports_ticket()},
+        )
+
+    def _CalcActuation(self, context, output):
+        s, v, s_d, v_d = self._both.Eval(context)
+        k, d = mount_gains(self._stiffness.Eval(context)[0], self.mass)
+        output.SetAtIndex(0, k * (s_d - s) + d * (v_d - v))

@@ -35,7 +35,7 @@ from pydrake.systems.primitives import (
 )
 
 from drake_control.controllers.approach import ApproachDesign, ContactApproach
-from drake_control.controllers.force import ForceAdmittance, ParallelComposition
+from drake_control.controllers.force import ForceAdmittance, ForceDeadband, ParallelComposition
 from drake_control.controllers.gains import task_inertia_matrix
 from drake_control.controllers.sample_and_hold import SampleAndHold
 from drake_control.errors import InputError
@@ -55,10 +55,28 @@ from drake_control.robots.models import (
     sensor_joint,
 )
 from drake_control.robots.setups import RobotSetup
-from drake_control.robots.wall import add_wall, motion_trajectory, surface_frame
+from drake_control.robots.wall import (
+    RIGID_MOUNT,
+    WallMount,
+    add_wall,
+    motion_trajectory,
+    surface_frame,
+)
 from drake_control.scenarios.config import ScenarioConfig, plant_config
 from drake_control.scenarios.laws import LawSetup
-from drake_control.scenarios.motions import joint_waypoint_trajectory, task_path
+from drake_control.scenarios.live import (
+    LiveInputs,
+    LivePorts,
+    LiveSlide,
+    add_live_inputs,
+    live_keys,
+)
+from drake_control.scenarios.motions import (
+    SLIDE_START,
+    joint_waypoint_trajectory,
+    slide_speed,
+    task_path,
+)
 from drake_control.scenarios.registry import ScenarioSpec, resolve, scenario_spec
 from drake_control.sensors.ground_truth import ContactForceMonitor, WallForce, wall_weld
 from drake_control.sensors.weld_reaction import WeldReaction
@@ -89,6 +107,8 @@ class Scenario:
     approach: ContactApproach | None = None
     surface: np.ndarray | None = None
     """R_WS (3 x 3): the surface frame, its x the wall's normal."""
+    live: LiveInputs | None = None
+    """The live inputs (`build_scenario`'s `inputs`), logged as ``live``."""
 
 
 def tip_radius(plant: MultibodyPlant, scene_graph: SceneGraph, robot: ModelInstanceIndex) -> float:
@@ -123,6 +143,7 @@ class _Parts:
     surface: np.ndarray
     """R_WS: the surface frame (`drake_control.robots.wall.surface_frame`)."""
     loggers: dict[str, VectorLogSink] = dataclasses.field(default_factory=dict)
+    live: LivePorts | None = None
 
     def log(self, name: str, port: OutputPort):
         """Logs `port` every plant step as `name`."""
@@ -131,9 +152,12 @@ class _Parts:
         self.builder.Connect(port, self.loggers[name].get_input_port())
 
 
-def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Scenario:
+def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None, inputs=None) -> Scenario:
     """Builds the diagram of `config` (resolved first: `resolve`); with
-    `meshcat`, visualizes it there.
+    `meshcat`, visualizes it there; with `inputs` (an
+    `drake_control.scenarios.live.InputSchedule`, or MeshCat's controls of
+    `drake_control.live`), takes the live inputs of `live_keys` from it
+    while it runs (the face then rides on its track).
 
     Returns:
         The Scenario with the resolved config, the diagram, the simulated
@@ -147,12 +171,18 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
             f"{config.controller} needs the scenarios' tool on the flange (its wrist sensor "
             f"and contact tip); robot_options.tool_frame leaves it off"
         )
-    parts = _scene(config, spec)
+    parts = _scene(config, spec, inputs)
     q0, home_q, references = _references(parts)
     parts.plant.SetDefaultPositions(parts.robot, q0)  # the start state: the default context
     law = LawSetup(config, parts.model, parts.task, q0, home_q, spec.force_loop is not None)
     builder, plant = parts.builder, parts.plant
-    controller = builder.AddNamedSystem(config.controller, spec.make(law))
+    controller = spec.make(law)
+    live = parts.live
+    if live is not None and live.gain_scale is not None:
+        controller.DeclareGainScaleInputPort()
+    controller = builder.AddNamedSystem(config.controller, controller)
+    if live is not None and live.gain_scale is not None:
+        builder.Connect(live.gain_scale, controller.get_input_port_gain_scale())
     state = plant.get_state_output_port(parts.robot)
     builder.Connect(state, controller.get_input_port_estimated_state())
     contact = _ground_truth(parts)
@@ -165,6 +195,8 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
     parts.log("state", state)
     parts.log("actuation", plant.get_net_actuation_output_port(parts.robot))
     parts.log("force_contact", contact.get_output_port())
+    if live is not None:
+        parts.log("live", live.values)
     if meshcat is not None:
         _visualize(parts, meshcat, contact_forces=spec.force_loop is not None)
     diagram = builder.Build()
@@ -185,13 +217,15 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None) -> Sc
         admittance=admittance,
         approach=approach,
         surface=parts.surface,
+        live=None if live is None else live.inputs,
     )
 
 
-def _scene(config: ScenarioConfig, spec: ScenarioSpec) -> _Parts:
+def _scene(config: ScenarioConfig, spec: ScenarioSpec, inputs) -> _Parts:
     """The plant with the robot (and payload), the controller's model, the
     robot's setup, then the wall where the setup says (where the config
-    leaves its distance None); the config's wall distance is filled in."""
+    leaves its distance None; the config's wall distance is filled in) and
+    what moves it, and the live inputs from `inputs` (None: none)."""
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(plant_config(config), builder)
     options = config.robot_options
@@ -214,15 +248,19 @@ def _scene(config: ScenarioConfig, spec: ScenarioSpec) -> _Parts:
         wall = dataclasses.replace(config.wall, distance=setup.wall_distance)
         config = dataclasses.replace(config, wall=wall)
     center = None if setup.face_center is None else np.array(setup.face_center)
-    wall = add_wall(plant, config.wall, center)
+    wall = add_wall(plant, config.wall, center, track=True if inputs is not None else None)
     plant.Finalize()
-    if config.wall.motion.kind:
-        _drive_wall(builder, plant, wall, config)
     task = TaskSpace(model, axes=setup.axes)
     surface = surface_frame(config.wall.normal)
-    return _Parts(
+    parts = _Parts(
         config, spec, builder, plant, scene_graph, robot, model, task, setup, radius, surface
     )
+    if inputs is not None:
+        speed = slide_speed(config, setup)
+        parts.live = add_live_inputs(builder, config, live_keys(config, speed), inputs)
+    if plant.HasJointNamed("wall_motion", wall):
+        _drive_wall(parts, wall)
+    return parts
 
 
 def _ground_truth(parts: _Parts):
@@ -231,7 +269,7 @@ def _ground_truth(parts: _Parts):
     reaction forces, `_add_sensor`), a moving face's contact results
     (`ContactForceMonitor`)."""
     builder, plant = parts.builder, parts.plant
-    if parts.config.wall.motion.kind:
+    if plant.HasJointNamed("wall_motion"):
         monitor = builder.AddNamedSystem("contact_force", ContactForceMonitor(plant))
         builder.Connect(plant.get_contact_results_output_port(), monitor.get_input_port())
         return monitor
@@ -242,14 +280,31 @@ def _ground_truth(parts: _Parts):
     return contact
 
 
-def _drive_wall(builder: DiagramBuilder, plant: MultibodyPlant, wall, config: ScenarioConfig):
-    """The moving face's desired state [s; s'] (`motion_trajectory`) to the PD
-    actuator of its track."""
+def _drive_wall(parts: _Parts, wall: ModelInstanceIndex):
+    """The face's mount (`WallMount`) on its track: its target s_d(t) is the
+    motion (`motion_trajectory`) plus the live offset, its stiffness the
+    config's (rigid where None) or the live one."""
+    builder, plant, config = parts.builder, parts.plant, parts.config
     motion = motion_trajectory(config.wall, config.duration)
-    source = builder.AddNamedSystem(
+    target = builder.AddNamedSystem(
         "wall_motion", TrajectorySource(motion, output_derivative_order=1)
-    )
-    builder.Connect(source.get_output_port(), plant.get_desired_state_input_port(wall))
+    ).get_output_port()
+    live = parts.live
+    mass = sum(plant.get_body(b).default_mass() for b in plant.GetBodyIndices(wall))
+    if live is None:
+        stiffness = config.wall.mount_stiffness
+        mount = WallMount(mass, RIGID_MOUNT if stiffness is None else stiffness)
+        mount = builder.AddNamedSystem("wall_mount", mount)
+    else:
+        total = builder.AddNamedSystem("wall_target", Adder(2, 2))
+        builder.Connect(target, total.get_input_port(0))
+        builder.Connect(live.wall_target, total.get_input_port(1))
+        target = total.get_output_port()
+        mount = builder.AddNamedSystem("wall_mount", WallMount(mass))
+        builder.Connect(live.wall_stiffness, mount.get_input_port_stiffness())
+    builder.Connect(plant.get_state_output_port(wall), mount.get_input_port_wall_state())
+    builder.Connect(target, mount.get_input_port_target())
+    builder.Connect(mount.get_output_port(), plant.get_actuation_input_port(wall))
 
 
 def _references(parts: _Parts):
@@ -275,8 +330,30 @@ def _references(parts: _Parts):
     else:
         path = task_path(config, setup, parts.radius)
         q0 = task.solve_ik(path.start, home_q)
-        references = builder.AddNamedSystem("task_reference", task_reference_source(path))
+        live = parts.live
+        if live is not None and live.slide_speed is not None:
+            references = _live_slide(parts, path.start)
+        else:
+            references = builder.AddNamedSystem("task_reference", task_reference_source(path))
     return _offset(config, q0), home_q, references
+
+
+LIVE_STROKE = 0.1
+"""[m] Half the stroke of a live slide (times the robot's scale)."""
+
+
+def _live_slide(parts: _Parts, home: np.ndarray) -> LiveSlide:
+    """Force-parallel's slide at the live speed, back and forth from `home`."""
+    setup = parts.setup
+    slide = parts.builder.AddNamedSystem(
+        "task_reference",
+        LiveSlide(
+            home, setup.slide_direction, LIVE_STROKE * setup.scale, SLIDE_START,
+            parts.config.time_step,
+        ),
+    )  # fmt: skip
+    parts.builder.Connect(parts.live.slide_speed, slide.get_input_port())
+    return slide
 
 
 def _offset(config: ScenarioConfig, q0: np.ndarray) -> np.ndarray:
@@ -413,9 +490,14 @@ def face_distance(parts: _Parts, q0) -> float:
     return parts.config.wall.nominal_x - tip @ normal - parts.radius
 
 
+THRESHOLD_FLOOR = 0.05
+"""[N] The default contact threshold's least value (a reference near 0 N)."""
+
+
 def contact_threshold(config: ScenarioConfig) -> float:
     """[N] The approach's contact threshold: `force.contact_threshold`, or
-    min(0.1 |f_r|, 0.5 N) plus 5 times the sensor's noise."""
+    min(0.1 |f_r|, 0.5 N) (at least THRESHOLD_FLOOR) plus 5 times the
+    sensor's noise."""
     if config.force.contact_threshold is not None:
         return config.force.contact_threshold
     return _threshold_over_noise(config) + 5.0 * config.sensor.noise
@@ -424,7 +506,7 @@ def contact_threshold(config: ScenarioConfig) -> float:
 def _threshold_over_noise(config: ScenarioConfig) -> float:
     """[N] The contact threshold less 5 times the sensor's noise (InputError if none is left)."""
     if config.force.contact_threshold is None:
-        return min(0.1 * abs(config.force_reference), 0.5)
+        return max(min(0.1 * abs(config.force_reference), 0.5), THRESHOLD_FLOOR)
     left = config.force.contact_threshold - 5.0 * config.sensor.noise
     if left <= 0:
         raise InputError(
@@ -494,12 +576,28 @@ def _add_force_loop(parts: _Parts, controller, path: TaskTrajectorySource, conta
             period=0.0 if config.force.continuous else config.time_step,
         ),
     )
+    live = parts.live
     approach = builder.AddNamedSystem(
         "approach",
-        ContactApproach(m, approach_design(parts, q0), config.time_step, axis=axis),
+        ContactApproach(
+            m, approach_design(parts, q0), config.time_step, axis=axis, live=live is not None
+        ),
     )
-    builder.Connect(to_surface.get_output_port(), admittance.get_input_port_measured_force())
-    builder.Connect(to_surface.get_output_port(), approach.get_input_port_measured_force())
+    if live is not None:
+        builder.Connect(live.approach, approach.get_input_port_live())
+    measured = to_surface.get_output_port()
+    builder.Connect(measured, approach.get_input_port_measured_force())
+    if config.force.deadband > 0:
+        band = builder.AddNamedSystem(
+            "force_deadband",
+            ForceDeadband(m, config.force.deadband, selection=selection, period=config.time_step),
+        )
+        builder.Connect(measured, band.get_input_port_measured_force())
+        builder.Connect(
+            approach.get_output_port_desired_force(), band.get_input_port_desired_force()
+        )
+        measured = band.get_output_port()
+    builder.Connect(measured, admittance.get_input_port_measured_force())
     builder.Connect(
         approach.get_output_port_desired_force(), admittance.get_input_port_desired_force()
     )
@@ -510,7 +608,7 @@ def _add_force_loop(parts: _Parts, controller, path: TaskTrajectorySource, conta
         sensor.get_output_port_measured_force(), controller.get_input_port_measured_force()
     )
     offset = _contact_offset(builder, admittance, approach, T.T)
-    desired = path if parts.spec.force_loop == "parallel" else _held_start(builder, path)
+    desired = path if parts.spec.force_loop == "parallel" else _held_start(builder, parts)
     reference = _compose(builder, desired, offset, m)
     builder.Connect(reference.get_output_port_pose(), controller.get_input_port_desired_pose())
     _connect_motion(builder, reference, controller)
@@ -556,9 +654,10 @@ class _Ports:
         return self._ports["acceleration"]
 
 
-def _held_start(builder: DiagramBuilder, path: TaskTrajectorySource):
-    """x_d of 7.51: the path's start, held (the trajectory is not used)."""
-    return builder.AddNamedSystem("held_start", task_reference_source(Hold(path.path.start)))
+def _held_start(builder: DiagramBuilder, parts: _Parts):
+    """x_d of 7.51: the path's start (the home pose), held (the trajectory is not used)."""
+    home = np.array(parts.setup.home_pose)
+    return builder.AddNamedSystem("held_start", task_reference_source(Hold(home)))
 
 
 def _compose(builder: DiagramBuilder, desired, offset, m: int) -> ParallelComposition:
@@ -600,9 +699,15 @@ def _add_sensor(parts: _Parts, contact) -> WristForceSensor:
             seed=config.seed,
             delay_steps=config.sensor.delay_steps,
             tare_time=config.sensor.tare_time,
+            bias=config.sensor.bias or None,
+            zero_input=parts.live is not None and parts.live.zero is not None,
             weld_reading=True,
         ),
     )
+    if parts.live is not None and parts.live.zero is not None:
+        builder.Connect(parts.live.zero, sensor.GetInputPort("zero"))
+        tip_wrench = parts.live.inputs.GetInputPort("tip_wrench")
+        builder.Connect(sensor.GetOutputPort("tip_wrench"), tip_wrench)
     builder.Connect(readings.get_output_port(0), sensor.get_input_port_weld_reading())
     builder.Connect(plant.get_state_output_port(robot), sensor.get_input_port_estimated_state())
     return sensor

@@ -142,6 +142,11 @@ class ForceConfig:
     v^2 / (2 braking) = 0.15 mm of depth at 3 cm/s), and the torques of the
     stop (Lambda braking, 45 N on arm6) stay those of the motions."""
 
+    deadband: float = 0.0
+    """[N] Half-width of the deadband with hysteresis on the admittance's
+    force error (`drake_control.controllers.force.ForceDeadband`: a sensor
+    offset under it moves nothing at rest); 0: none."""
+
 
 @dataclasses.dataclass
 class SensorConfig:
@@ -159,6 +164,25 @@ class SensorConfig:
     tare_time: float | None = None
     """Time [s] at which the sensor is zeroed; None: never. Zero it in free
     space: the force scenarios' approach waits for it (the tool at rest)."""
+
+    bias: list[float] = dataclasses.field(default_factory=list)
+    """A constant offset of the reading: [torque; force] in the sensor's frame
+    [N m, N] (six numbers), a real sensor's drift; empty: none."""
+
+
+@dataclasses.dataclass
+class LiveConfig:
+    """How `drake-control live` and a scripted input schedule reach the loop."""
+
+    poll_period: float = 0.01
+    """[s] How often the live inputs (sliders, buttons, a schedule) are read
+    and applied: a whole number of time steps."""
+
+    ramp_time: float = 0.5
+    """[s] A change of the gains, the wall, the slide's speed or a tare
+    settles over this time (a critically damped second-order rise: no step
+    in the actuation beyond what the new values ask of the current error);
+    the force reference rises over `force.ramp_time`, minimum jerk."""
 
 
 def default_plant_config() -> MultibodyPlantConfig:
@@ -282,6 +306,7 @@ class ScenarioConfig:
     sensor: SensorConfig = dataclasses.field(default_factory=SensorConfig)
     wall: WallConfig = dataclasses.field(default_factory=WallConfig)
     simulation: SimulationConfig = dataclasses.field(default_factory=SimulationConfig)
+    live: LiveConfig = dataclasses.field(default_factory=LiveConfig)
 
     @property
     def flange(self) -> str:
@@ -299,6 +324,7 @@ CONFIG_SECTIONS = {
     "sensor": SensorConfig,
     "wall": WallConfig,
     "simulation": SimulationConfig,
+    "live": LiveConfig,
 }
 """The sections of a ScenarioConfig and their types."""
 
@@ -407,6 +433,24 @@ def _check_sections(config: ScenarioConfig):
         raise InputError(f"sensor.delay_steps must be >= 0, got {sensor.delay_steps}")
     if sensor.tare_time is not None:
         _number("sensor.tare_time", sensor.tare_time, minimum=0.0)
+    if sensor.bias:
+        if len(sensor.bias) != 6:
+            raise InputError(
+                f"sensor.bias must be empty or six numbers [torque; force], got {sensor.bias}"
+            )
+        for value in sensor.bias:
+            _number("sensor.bias", value)
+    _number("force.deadband", force.deadband, minimum=0.0)
+    live = config.live
+    _number("live.ramp_time", live.ramp_time, minimum=0.0, strict=True)
+    steps = _number("live.poll_period", live.poll_period, minimum=0.0, strict=True) / (
+        config.time_step
+    )
+    if abs(steps - round(steps)) > 1e-9 * max(steps, 1.0) or round(steps) < 1:
+        raise InputError(
+            f"live.poll_period ({live.poll_period:g} s) must be a whole number of time steps "
+            f"({config.time_step:g} s)"
+        )
     hint = config.simulation.tip_resolution_hint
     if hint is not None:
         _number("simulation.tip_resolution_hint", hint, minimum=0.0, strict=True)

@@ -72,13 +72,23 @@ def task_path(config: ScenarioConfig, setup: RobotSetup, tip_radius: float) -> T
         # Press first (the approach takes about a second), then slide along
         # the wall at `slide_speed` on average.
         slide_time = config.duration - _APPROACH
-        speed = config.motion.slide_speed
-        speed = SLIDE_SPEED * setup.scale if speed is None else speed
+        speed = slide_speed(config, setup)
         if slide_time <= 0 or speed == 0:
             return Hold(home)
         end = home + speed * slide_time * np.array(setup.slide_direction)
         return Sequence([Hold(home, _APPROACH), PointToPoint(home, end, slide_time)])
     raise AssertionError(reference)
+
+
+def slide_speed(config: ScenarioConfig, setup: RobotSetup) -> float:
+    """[m/s] The slide's speed: `motion.slide_speed`, or SLIDE_SPEED times the
+    robot's scale."""
+    speed = config.motion.slide_speed
+    return SLIDE_SPEED * setup.scale if speed is None else float(speed)
+
+
+SLIDE_START = _APPROACH
+"""Time [s] at which force-parallel starts to slide."""
 
 
 def joint_waypoint_trajectory(setup: RobotSetup, home_q: np.ndarray) -> PiecewisePolynomial:

@@ -98,6 +98,9 @@ class Result:
     and z lie along the face (`drake_control.robots.wall.surface_frame`)."""
     ramp_time: float = 0.0
     """[s] of the force reference's rise after contact (the first contact's transient)."""
+    live: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
+    """The live inputs as applied, one column (T,) each, by CSV name
+    ``live_<key> [unit]`` (`drake_control.scenarios.live`); empty without."""
 
     @property
     def normal(self) -> np.ndarray:
@@ -166,6 +169,7 @@ class Result:
         out.update(names)
         if self.family == "force":
             out.update(self.surface_signals())
+        out.update({column: values[:, None] for column, values in self.live.items()})
         return out
 
 
@@ -174,6 +178,15 @@ def _log(scenario, name: str, context: Context) -> np.ndarray | None:
     if logger is None:
         return None
     return logger.FindLog(context).data().T
+
+
+def _live_columns(scenario, context: Context) -> dict[str, np.ndarray]:
+    """The logged live inputs by CSV column name (empty without live inputs)."""
+    values = _log(scenario, "live", context)
+    if values is None:
+        return {}
+    specs = scenario.live.keys.values()
+    return {spec.column: values[:, i].copy() for i, spec in enumerate(specs)}
 
 
 def make_result(scenario, context: Context, wall_time: float) -> Result:
@@ -224,6 +237,7 @@ def make_result(scenario, context: Context, wall_time: float) -> Result:
         force_reference=config.force_reference,
         surface=scenario.surface,
         ramp_time=config.force.ramp_time,
+        live=_live_columns(scenario, context),
     )
     result.metrics = compute_metrics(result)
     result.metrics["wall_time_s"] = wall_time

@@ -83,6 +83,18 @@ class HealthCheck:
         return None
 
 
+def diverged(scenario: Scenario, check: HealthCheck, context, error: Exception):
+    """The SimulationDiverged for `error` raised while `scenario` ran (what
+    `check` finds wrong, or Drake's failure); `error` itself where only an
+    input was bad, not the loop."""
+    problem = check(context)
+    if problem is None and isinstance(error, InputError):
+        return error
+    problem = problem or f"the simulation failed: {' '.join(str(error).split())}"
+    label = f"{scenario.config.controller} on {robot_label(scenario.config.robot)}"
+    return SimulationDiverged(f"{label} near t = {context.get_time():.3f} s: {problem}")
+
+
 def _pauses(duration: float, progress_interval: float | None):
     """Yields (t, check, report): where `simulate` stops the Simulator, in order,
     to check the robot's health (every CHECK_INTERVAL) and to report progress
@@ -158,13 +170,10 @@ def simulate(
                 elapsed = time.perf_counter() - start
                 progress(t, config.duration, t / elapsed if elapsed > 0 else float("inf"))
     except (InputError, RuntimeError) as error:
-        problem = check(context)
-        if problem is None and isinstance(error, InputError):
+        failure = diverged(scenario, check, context, error)
+        if failure is error:
             raise  # the input was bad, not the loop
-        problem = problem or f"the simulation failed: {' '.join(str(error).split())}"
-        raise SimulationDiverged(
-            f"{label} near t = {context.get_time():.3f} s: {problem}"
-        ) from error
+        raise failure from error
     if problem:
         raise SimulationDiverged(f"{label}: {problem}")
     wall_time = time.perf_counter() - start

@@ -13,7 +13,13 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import Adder, LinearSystem, PassThrough, TrajectoryLinearSystem
+from pydrake.systems.primitives import (
+    Adder,
+    ConstantVectorSource,
+    LinearSystem,
+    PassThrough,
+    TrajectoryLinearSystem,
+)
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_control._systems import (
@@ -85,6 +91,11 @@ class WristForceSensor(Diagram):
         seed: the noise seed.
         delay_steps: extra delay of the reading, in periods (0: none).
         tare_time: time [s] of the tare, or None for no tare.
+        bias: a constant offset of the reading, [torque; force] in Jc
+            [N m, N] (6 numbers; None: none), as a real sensor drifts.
+        zero_input: export SensorOutput's ``zero`` input (a tare's wrench,
+            set from outside: a live tare) and its ``tip_wrench`` output
+            instead of a timed tare.
         weld_reading: take the weld's reading ([torque; force] in Jc, 6) on
             an input ``weld_reading`` instead of ``reaction_forces``, from a
             `WeldReaction` shared with other readers (one read per step).
@@ -102,6 +113,8 @@ class WristForceSensor(Diagram):
         seed: int = 0,
         delay_steps: int = 0,
         tare_time: float | None = None,
+        bias=None,
+        zero_input: bool = False,
         weld_reading: bool = False,
     ):
         super().__init__()
@@ -126,9 +139,15 @@ class WristForceSensor(Diagram):
         if tare_time is not None and not (np.isfinite(tare_time) and tare_time >= 0):
             raise InputError(f"tare_time must be None or a time >= 0 s, got {tare_time}")
         self.tare_time = tare_time
+        self.bias = None if bias is None or not len(bias) else as_gain("bias", bias, 6)
+        if self.bias is not None and not np.any(self.bias):
+            self.bias = None
+        if zero_input and tare_time is not None:
+            raise InputError("a sensor is zeroed either at tare_time or through its zero input")
 
         builder = DiagramBuilder()
-        output = builder.AddNamedSystem("output", SensorOutput(task, tare=tare_time is not None))
+        tared = tare_time is not None or zero_input
+        output = builder.AddNamedSystem("output", SensorOutput(task, tare=tared))
         q_default = (
             plant.GetDefaultPositions()
             if robot_instance is None
@@ -142,6 +161,9 @@ class WristForceSensor(Diagram):
             tare = builder.AddNamedSystem("tare", tare_capture(tare_time, self.period))
             builder.Connect(output.get_output_port_tip_wrench(), tare.get_input_port())
             builder.Connect(tare.get_output_port(), output.get_input_port_zero())
+        if zero_input:
+            builder.ExportInput(output.get_input_port_zero(), "zero")
+            builder.ExportOutput(output.get_output_port_tip_wrench(), "tip_wrench")
         builder.ExportInput(output.get_input_port_estimated_state(), "estimated_state")
         builder.ExportOutput(output.get_output_port_measured_force(), "measured_force")
         builder.ExportOutput(output.get_output_port_wrench(), "wrench")
@@ -170,6 +192,12 @@ class WristForceSensor(Diagram):
             builder.Connect(reading, total.get_input_port(0))
             builder.Connect(noise.get_output_port(), total.get_input_port(1))
             reading = total.get_output_port()
+        if self.bias is not None:
+            offset = builder.AddNamedSystem("bias", ConstantVectorSource(self.bias))
+            biased = builder.AddNamedSystem("biased", Adder(2, 6))
+            builder.Connect(reading, biased.get_input_port(0))
+            builder.Connect(offset.get_output_port(), biased.get_input_port(1))
+            reading = biased.get_output_port()
         return reading
 
     def _hold(self, rest: np.ndarray) -> LinearSystem:
