@@ -2,9 +2,13 @@
 
 The step map's Jacobian comes from central differences advanced by the
 Simulator (drake_control.analysis.linearize); these tests check it three ways: against
-the chapter's error dynamics in free space (7.19, 7.40), against what the
-simulation does with a small perturbation, and on a loop that chatters.
+the chapter's error dynamics in free space (7.19, 7.40; a joint loop's modes
+to their analytic discrete roots, frequency, damping ratio and joint),
+against what the simulation does with a small perturbation, and on a loop
+that chatters.
 """
+
+import re
 
 import numpy as np
 import pytest
@@ -19,6 +23,7 @@ from drake_control.analysis.linearize import (
     operating_point,
 )
 from drake_control.analysis.predictions import elastic_normal_force
+from drake_control.controllers.base import joint_damping
 from drake_control.scenarios.results import CHATTER_TOLERANCE
 
 OLD_DEFAULT = {"force.admittance_mass": 2.0, "force.admittance_damping": 300.0}
@@ -53,6 +58,60 @@ def test_free_space_eigenvalues_are_the_chapters_error_dynamics(robot, controlle
     distance = _match(lin.eigenvalues, predicted)
     assert distance.max() < 0.01, f"{distance.max():.2%}\n{format_report(lin)}"
     assert 0.95 < lin.spectral_radius < 1.0
+
+
+def test_a_joint_loop_has_the_laws_frequency_and_damping_ratio_in_its_joints():
+    """Joint-space inverse dynamics on planar2 in free space with a damping
+    ratio of 0.3: each joint's error follows e'' + 2 zeta w e' + w^2 e = 0
+    (7.19; Kp = w^2, Kd = 2 zeta w, w = 12 rad/s).
+
+    Sampled at the plant's step T = P = 1 ms, the law's torque held over the
+    step: the plant steps semi-implicitly (v+ = v + T a, q+ = q + T v+) with
+    its joint damping D applied at v+ (the law cancels it at v), so
+    (B + T D)(v+ - v) = T B y with y = -Kp e - Kd v. A joint alone, g the
+    diagonal of (B + T D)^-1 B, has
+    z^2 - (2 - g T (Kd + T Kp)) z + 1 - g T Kd = 0; the off-diagonal (3.6e-4)
+    couples the joints and moves the roots by 2e-7: the modes' eigenvalues
+    are those roots to 1e-6. Their continuous equivalents s = log(z) / T
+    are the law's up to the step's T Kd / 2 = 0.36 %, the implicit damping's
+    1 - g = T D (B^-1)_ii (0.09 %, 0.46 %) and (T w)^2 = 0.014 %: the
+    frequency w sqrt(1 - zeta^2) / (2 pi) = 1.822 Hz and the damping ratio
+    0.3 to 1 % (measured 0.15 %). Each mode lives in one joint, its angle and
+    speed, and the report prints it so: a flipped sign of the damping ratio,
+    a frequency off by 2 pi or a mode named after the other joint fails."""
+    zeta = 0.3
+    config = load_scenario(
+        "joint-inverse-dynamics",
+        robot="planar2",
+        reference="hold",
+        duration=0.5,
+        **{"gains.damping_ratio": zeta},
+    )
+    scenario = build_scenario(config)
+    lin = linearize(scenario)
+    kp, kd, T = scenario.controller.kp, scenario.controller.kd, lin.period
+    w = np.sqrt(kp)
+    np.testing.assert_allclose(kd, 2 * zeta * w)
+    plant = scenario.plant
+    B = plant.CalcMassMatrix(
+        plant.GetMyContextFromRoot(operating_point(scenario, 0.5).get_context())
+    )
+    g = np.diag(np.linalg.solve(B + T * np.diag(joint_damping(plant)), B))
+    modes = lin.modes()
+    report = format_report(lin)
+    assert len(modes) == 2, report
+    for joint in (1, 2):
+        (mode,) = [m for m in modes if f"joint {joint} angle" in m.states]
+        assert set(mode.states) == {f"joint {joint} angle", f"joint {joint} speed"}, report
+        i = joint - 1
+        roots = np.roots([1.0, -(2 - g[i] * T * (kd[i] + T * kp[i])), 1 - g[i] * T * kd[i]])
+        assert abs(mode.eigenvalue - roots[roots.imag > 0][0]) < 1e-6, report
+        assert mode.frequency_hz == pytest.approx(
+            w[i] * np.sqrt(1 - zeta**2) / (2 * np.pi), rel=0.01
+        )
+        assert mode.damping_ratio == pytest.approx(zeta, rel=0.01), report
+        states = rf"joint {joint} (angle|speed), joint {joint} (angle|speed)"
+        assert re.search(rf" 1\.82 +\+0\.300  {states}$", report, re.MULTILINE), report
 
 
 def test_a_stable_force_loop_at_1_khz_has_a_radius_just_below_one(robot):

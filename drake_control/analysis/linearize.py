@@ -15,11 +15,16 @@ Nyquist frequency 1 / (2 P)). Beside them stand the chapter's predictions:
 inverse dynamics makes every axis follow e'' + Kd e' + Kp e = 0
 (7.19, 7.40), sampled as z = exp(s P); the admittance (7.48) has the pole
 -F_c / B_c, and pressed on a wall of stiffness k_e, B_c s^2 + F_c s + k_e.
+Each mode names the states it lives in, in words (`Linearization.state_labels`:
+"joint 2 speed", "admittance offset along n"); each prediction stands beside
+the computed eigenvalues assigned to it one to one (`assign_nearest`), a
+repeated root once with its multiplicity.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 
 import numpy as np
@@ -541,8 +546,9 @@ def _moving_states(A: np.ndarray, names: list[str], tolerance: float = 1e-12) ->
 
 def format_report(linearization: Linearization, modes: int = 8) -> str:
     """Returns the analysis as text: the operating point, the spectral
-    radius, the dominant modes and the chapter's predictions beside the
-    nearest computed eigenvalues."""
+    radius, the dominant modes (their frequency, damping ratio and states in
+    words) and the chapter's predictions, each beside the computed
+    eigenvalues assigned to it one to one (a repeated root once, "x2")."""
     lin = linearization
     lines = [
         f"operating point: t = {lin.time:.4g} s, step map period {1e3 * lin.period:g} ms, "
@@ -577,11 +583,25 @@ def format_report(linearization: Linearization, modes: int = 8) -> str:
         count = len([mode for mode in lin.modes() if mode.null_space])
         lines.append(f"null-space (self-motion) modes: {count} of {len(lin.modes())}")
     if lin.predictions:
-        lines.append("the chapter's predictions (z = exp(s P)) and the nearest computed:")
-        for prediction in lin.predictions:
-            z, near = prediction.eigenvalue, lin.nearest(prediction.eigenvalue)
-            lines.append(
-                f"  {z.real:+.6f}{z.imag:+.6f}j  computed {near.real:+.6f}{near.imag:+.6f}j"
-                f"  ({prediction.source})"
-            )
+        lines += _prediction_lines(lin)
     return "\n".join(lines)
+
+
+def _prediction_lines(lin: Linearization) -> list[str]:
+    """The chapter's predictions, a repeated root once ("x2"), each beside
+    the computed eigenvalues assigned to it one to one (`assign_nearest`;
+    axes of one equation share theirs in no particular order)."""
+    pair = assign_nearest([p.eigenvalue for p in lin.predictions], lin.eigenvalues)
+    lines = [
+        "the chapter's predictions (z = exp(s P)) and the computed eigenvalues assigned one to one:"
+    ]
+    runs = itertools.groupby(enumerate(lin.predictions), lambda item: item[1])
+    for prediction, run in runs:
+        computed = [lin.eigenvalues[pair[k]] for k, _ in run if pair[k] >= 0]
+        z, count = prediction.eigenvalue, prediction.multiplicity
+        times = f"x{count}" if count > 1 else ""
+        found = ", ".join(f"{c.real:+.6f}{c.imag:+.6f}j" for c in computed) or "none left"
+        lines.append(
+            f"  {z.real:+.6f}{z.imag:+.6f}j {times:>3}  computed {found}  ({prediction.source})"
+        )
+    return lines

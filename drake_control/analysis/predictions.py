@@ -27,6 +27,10 @@ class Prediction:
     """What predicts it, e.g. "7.19 axis 2: s^2 + 80 s + 1600"."""
     eigenvalue: complex
     """z = exp(s P)."""
+    multiplicity: int = 1
+    """How often the equations have this root: 2 for a double root (7.40's
+    s^2 + 2 w s + w^2, critically damped), times the number of self-motions
+    for the posture's; `predictions` lists it that many times in a row."""
 
 
 def contact_stiffness(scenario: Scenario, context: Context, delta: float = 1e-4) -> float:
@@ -70,7 +74,8 @@ def elastic_normal_force(plant, plant_context, normal: np.ndarray) -> float:
 
 
 def predictions(scenario: Scenario, period: float, stiffness: float | None) -> list[Prediction]:
-    """The eigenvalues the chapter predicts for `scenario`'s law, z = exp(s P)."""
+    """The eigenvalues the chapter predicts for `scenario`'s law, z = exp(s P),
+    a repeated root once per time it repeats (`Prediction.multiplicity`)."""
     controller = scenario.controller
     kp, kd = getattr(controller, "kp", None), getattr(controller, "kd", None)
     out: list[Prediction] = []
@@ -78,40 +83,41 @@ def predictions(scenario: Scenario, period: float, stiffness: float | None) -> l
     if family in ("joint-inverse-dynamics", "task-inverse-dynamics", "force"):
         equation = "7.19" if family == "joint-inverse-dynamics" else "7.40"
         for axis, (p, d) in enumerate(zip(kp, kd, strict=True)):
-            for s in np.roots([1.0, d, p]):
-                out.append(
-                    Prediction(f"{equation} axis {axis}: s^2 + {d:g} s + {p:g}", np.exp(s * period))
-                )
+            out += _sampled(f"{equation} axis {axis}: s^2 + {d:g} s + {p:g}", [1.0, d, p], period)
     posture = getattr(controller, "posture", None)
     if posture is not None and kd is not None and np.ptp(posture.kp) == np.ptp(posture.kd) == 0:
         # q'' = N y_0: each self-motion follows e'' + K_d0 e' + K_p0 e = 0.
         p, d = float(posture.kp[0]), float(posture.kd[0])
         count = scenario.task.model.num_velocities() - scenario.task.num_axes
-        for s in np.roots([1.0, d, p]):
-            out.append(
-                Prediction(
-                    f"null-space posture ({count} self-motion): s^2 + {d:g} s + {p:g}",
-                    np.exp(s * period),
-                )
-            )
+        source = f"null-space posture ({count} self-motion): s^2 + {d:g} s + {p:g}"
+        out += _sampled(source, [1.0, d, p], period, count)
     if family == "force":
         admittance = scenario.admittance
         normal = int(np.flatnonzero(admittance.selection)[0])  # its slot in the surface frame
         mass, damping = float(admittance.mass[normal]), float(admittance.damping[normal])
-        out.append(
-            Prediction(
-                f"7.48 admittance: -F_c/B_c = -{damping / mass:g} 1/s",
-                complex(np.exp(-damping / mass * period)),
-            )
-        )
+        source = f"7.48 admittance: -F_c/B_c = -{damping / mass:g} 1/s"
+        out += _sampled(source, [mass, damping], period)
         if stiffness is not None and stiffness > 0:
-            for s in np.roots([mass, damping, stiffness]):
-                out.append(
-                    Prediction(
-                        f"7.48 on the wall: {mass:g} s^2 + {damping:g} s + {stiffness:.4g}",
-                        complex(np.exp(s * period)),
-                    )
-                )
+            source = f"7.48 on the wall: {mass:g} s^2 + {damping:g} s + {stiffness:.4g}"
+            out += _sampled(source, [mass, damping, stiffness], period)
+    return out
+
+
+def _sampled(source: str, polynomial, period: float, copies: int = 1) -> list[Prediction]:
+    """The predictions z = exp(s P) of the roots s of `polynomial` (highest
+    power first, degree 1 or 2), each `copies` times; a double root (the
+    discriminant below 1e-9 of b^2: np.roots splits it by ~1e-8) as one root
+    of multiplicity 2."""
+    if len(polynomial) == 3 and abs(polynomial[1] ** 2 - 4 * polynomial[0] * polynomial[2]) <= (
+        1e-9 * polynomial[1] ** 2
+    ):
+        roots = [(-polynomial[1] / (2 * polynomial[0]), 2)]
+    else:
+        roots = [(s, 1) for s in np.roots(polynomial)]
+    out = []
+    for s, multiplicity in roots:
+        z = complex(np.exp(s * period))
+        out += [Prediction(source, z, multiplicity * copies)] * (multiplicity * copies)
     return out
 
 
