@@ -51,7 +51,7 @@ JOINT_NATURAL_FREQUENCY = SCENARIOS["joint-pd"].natural_frequency
 """[rad/s], the joint scenarios' default."""
 TASK_SCENARIOS = CLI_SECTIONS["task"]
 FORCE_SCENARIOS = CLI_SECTIONS["force"]
-SECTIONS = ("joint", "task", "force", "redundancy", "growth", "memory", "sweep")
+SECTIONS = ("joint", "task", "force", "redundancy", "growth", "memory", "live", "sweep")
 
 # Targets (the issue): limit, aim.
 JOINT_FLOOR_RATIO_LIMIT = 1.05

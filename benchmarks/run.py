@@ -38,6 +38,10 @@ redundancy
 growth
     Wall time for 1, 4 and 16 simulated seconds (force-parallel pressing on
     the wall), and per-second chunks of the longest run.
+live
+    force-parallel with each part of a live session added (the live inputs,
+    MeshCat, the sliders, the recording): each part's share of the loop's
+    time; and a 10 s session at real time on each robot.
 memory
     Resident memory over 50 ``build_scenario`` + short ``simulate`` calls,
     growth per build in the first and second half.
@@ -62,6 +66,7 @@ from pathlib import Path
 
 from bench_growth import bench_growth, print_growth
 from bench_joint import bench_joint, print_joint
+from bench_live import LIVE_REALTIME_LIMIT, bench_live, print_live
 from bench_memory import bench_memory, print_memory
 from bench_redundancy import NULL_SPACE_COST_LIMIT, bench_redundancy, print_redundancy
 from bench_scenarios import bench_scenario, print_scenarios
@@ -157,6 +162,16 @@ def evaluate_targets(results: dict) -> list[dict]:
             abs(v) <= LINEARITY_LIMIT,
             None,
         )
+    for robot, r in results.get("live", {}).items():
+        v = r["session_realtime"]
+        add(
+            f"live {r['scenario']} on {robot} with MeshCat, sliders and recording: real time",
+            v,
+            f">= {LIVE_REALTIME_LIMIT}",
+            None,
+            v >= LIVE_REALTIME_LIMIT,
+            None,
+        )
     if "sweep" in results and results["sweep"]["points"] >= 40:
         v = results["sweep"]["throughput_ratio"]
         add(
@@ -248,6 +263,9 @@ def main(argv: list[str] | None = None) -> int:
     if "memory" in sections:
         results["memory"] = bench_memory(settings)
         print_memory(results["memory"])
+    if "live" in sections:
+        results["live"] = bench_live(settings)
+        print_live(results["live"])
     if "sweep" in sections:
         results["sweep"] = bench_sweep(settings)
         print_sweep(results["sweep"])

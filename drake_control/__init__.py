@@ -6,7 +6,8 @@ wire them to a discrete MultibodyPlant whose arm touches a compliant wall.
 """
 
 from drake_control import _moved
-from drake_control.controllers.force import ForceAdmittance, ParallelComposition
+from drake_control.controllers.approach import ApproachDesign, ContactApproach
+from drake_control.controllers.force import ForceAdmittance, ForceDeadband, ParallelComposition
 from drake_control.controllers.gains import joint_gains, task_gains, task_inertia, unit_gains
 from drake_control.controllers.joint import (
     JointInverseDynamicsController,
@@ -21,6 +22,8 @@ from drake_control.controllers.task import (
 )
 from drake_control.errors import InputError, SimulationDiverged
 from drake_control.kinematics.task_space import AXES, AngleSingularityError, TaskSpace
+from drake_control.live.controls import MeshcatControls
+from drake_control.live.session import LiveSession
 from drake_control.references.trajectories import (
     Circle,
     Hold,
@@ -32,11 +35,12 @@ from drake_control.references.trajectories import (
 )
 from drake_control.robots.models import ROBOTS, add_robot, make_controller_model
 from drake_control.robots.robot_file import RobotOptions
-from drake_control.robots.wall import WallConfig, add_wall
+from drake_control.robots.wall import WallConfig, WallMotion, WallMount, add_wall
 from drake_control.scenarios.builder import Scenario, build_scenario
 from drake_control.scenarios.config import (
     ForceConfig,
     GainsConfig,
+    LiveConfig,
     ModelConfig,
     MotionConfig,
     PostureConfig,
@@ -44,6 +48,7 @@ from drake_control.scenarios.config import (
     SensorConfig,
     SimulationConfig,
 )
+from drake_control.scenarios.live import InputSchedule, LiveInputs, LiveKey, live_keys
 from drake_control.scenarios.registry import (
     SCENARIOS,
     load_scenario,
@@ -105,6 +110,18 @@ __all__ = [
     "task_gains",
     "task_inertia",
     "unit_gains",
+    "ApproachDesign",
+    "ContactApproach",
+    "ForceDeadband",
+    "MeshcatControls",
+    "LiveSession",
+    "WallMotion",
+    "WallMount",
+    "LiveConfig",
+    "InputSchedule",
+    "LiveInputs",
+    "LiveKey",
+    "live_keys",
 ]
 
 _moved.install()  # the module paths of the flat layout of earlier versions

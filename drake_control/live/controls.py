@@ -36,8 +36,8 @@ class MeshcatControls:
 
     @staticmethod
     def slider(key: LiveKey) -> str:
-        """The slider's name: the key and its unit."""
-        return f"{key.key} [{key.unit}]"
+        """The slider's name: the key's short label and its unit."""
+        return f"{key.label or key.key} [{key.unit}]"
 
     def start(self, keys: Mapping[str, LiveKey]):
         """Adds the sliders of `keys` (and the tare button), at their defaults."""

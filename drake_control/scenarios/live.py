@@ -49,6 +49,8 @@ class LiveKey:
     step: float
     default: float
     """The scenario's own value: where the slider starts."""
+    label: str = ""
+    """Its slider's short name (the key's where empty)."""
 
     def check(self, value: float, origin: str = "") -> float:
         """`value` as a float; InputError naming the key and its range if outside it."""
@@ -92,29 +94,49 @@ def live_keys(config: ScenarioConfig, slide_speed: float | None = None) -> dict[
     if config.kp is None:
         omega = float(config.gains.natural_frequency)
         keys.append(
-            LiveKey("gains.natural_frequency", "rad/s", 0.2 * omega, 3.0 * omega, 0.5, omega)
+            LiveKey(
+                "gains.natural_frequency", "rad/s", 0.2 * omega, 3.0 * omega, 0.5, omega, "ω gains"
+            )
         )
     for name in ("kp", "kd"):
         value = getattr(config, name)
         if isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0:
-            keys.append(LiveKey(name, "gain", 0.1 * value, 4.0 * value, 0.01 * value, float(value)))
+            keys.append(
+                LiveKey(name, "gain", 0.1 * value, 4.0 * value, 0.01 * value, float(value), name)
+            )
     wall = config.wall
     offset = wall.offset
-    keys.append(LiveKey("wall.offset", "m", offset - 0.02, offset + 0.03, 5e-4, offset))
+    keys.append(
+        LiveKey("wall.offset", "m", offset - 0.02, offset + 0.03, 5e-4, offset, "wall offset")
+    )
     stiffness = RIGID_MOUNT if wall.mount_stiffness is None else float(wall.mount_stiffness)
     highest = max(stiffness, RIGID_MOUNT)
-    keys.append(LiveKey("wall.mount_stiffness", "N/m", 1e3, highest, 1e3, stiffness))
+    keys.append(LiveKey("wall.mount_stiffness", "N/m", 1e3, highest, 1e3, stiffness, "wall k"))
     if family == "force":
         force = config.force
-        keys.append(LiveKey("force_reference", "N", 0.0, 60.0, 0.5, float(config.force_reference)))
+        keys.append(
+            LiveKey("force_reference", "N", 0.0, 60.0, 0.5, float(config.force_reference), "force")
+        )
         damping = admittance_damping(config)
         keys.append(
-            LiveKey("force.admittance_damping", "N s/m", 0.1 * damping, 5.0 * damping, 1.0, damping)
+            LiveKey(
+                "force.admittance_damping",
+                "N s/m",
+                0.1 * damping,
+                5.0 * damping,
+                1.0,
+                damping,
+                "damping",
+            )
         )
-        keys.append(LiveKey("force.approach_speed", "m/s", 0.005, 0.1, 0.001, force.approach_speed))
+        keys.append(
+            LiveKey(
+                "force.approach_speed", "m/s", 0.005, 0.1, 0.001, force.approach_speed, "approach"
+            )
+        )
         if config.reference == "slide" and spec.force_loop == "parallel":
             speed = _slide_speed(config) if slide_speed is None else float(slide_speed)
-            keys.append(LiveKey(SLIDE, "m/s", 0.0, max(0.1, speed), 0.001, speed))
+            keys.append(LiveKey(SLIDE, "m/s", 0.0, max(0.1, speed), 0.001, speed, "slide"))
         if config.sensor.tare_time is None:  # a timed tare zeroes it otherwise
             keys.append(LiveKey(TARE, "count", 0.0, _MAX_TARES, 1.0, 0.0))
     return {key.key: key for key in keys}
