@@ -29,7 +29,7 @@ from drake_control import (
     load_scenario,
 )
 from drake_control.robots.models import sensor_joint
-from drake_control.sensors.ground_truth import wall_weld
+from drake_control.sensors.ground_truth import wall_joint
 from drake_control.sensors.weld_reaction import WeldReaction
 
 # --------------------------------------------------------------------------
@@ -65,7 +65,7 @@ def _replay_loop(scenario, actuation: np.ndarray, shift: int, weld_read: bool = 
     builder.Connect(state_port, logger.get_input_port())
     if weld_read:
         reactions = builder.AddSystem(
-            WeldReaction(plant, [sensor_joint(plant, instance), wall_weld(plant)])
+            WeldReaction(plant, [sensor_joint(plant, instance), wall_joint(plant)])
         )
         builder.Connect(plant.get_reaction_forces_output_port(), reactions.get_input_port())
         readings = builder.AddSystem(VectorLogSink(12, config.time_step))

@@ -1,4 +1,4 @@
-"""Prints the README's table of the third-party arms: every fixed-base arm of
+"""Prints the table of the third-party arms (docs/guide/robots.md): every fixed-base arm of
 example-robot-data (tests/arms.py), every law of the chapter with the
 scenario's defaults. `python docs/make_arms_table.py` (about 8 minutes)."""
 
@@ -12,7 +12,7 @@ from arms import ARMS  # noqa: E402
 
 from drake_control import load_scenario, scenario_names, simulate  # noqa: E402
 from drake_control.errors import InputError, SimulationDiverged  # noqa: E402
-from drake_control.scenarios.config import SCENARIOS  # noqa: E402
+from drake_control.scenarios.registry import SCENARIOS  # noqa: E402
 
 SHORT = {
     "joint-pd": "7.2",

@@ -1,4 +1,4 @@
-"""Prints the configuration keys as Markdown tables (for the README and the docs):
+"""Prints the configuration keys as Markdown tables (the docs build includes them):
 every key of a ScenarioConfig with its default and its field's docstring, then
 today's flat keys and the nested keys they stand for.
 

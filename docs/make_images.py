@@ -1,4 +1,4 @@
-"""Regenerates the README's pictures in docs/.
+"""Regenerates the pictures of the README and the docs in docs/.
 
 * ``arm_at_wall.png``: force-parallel on arm6 (2.5 s, 10 N on the wall while
   sliding), recorded in MeshCat as ``drake-control run --html`` does, the

@@ -50,15 +50,19 @@ def test_every_api_page_is_in_the_reference_toctree():
 
 
 def test_no_file_cites_design_md():
-    """The design facts are a page of the site: docs/design-facts.md."""
-    citing = []
-    for folder in ("tests", "docs", "benchmarks"):
-        for path in (ROOT / folder).rglob("*"):
-            if path.suffix in (".py", ".md") and "_build" not in path.parts:
-                if "DESIGN.md" in path.read_text() and path.name != Path(__file__).name:
-                    citing.append(str(path.relative_to(ROOT)))
-    allowed = {"tests/test_browser.py"}  # not ours to edit yet: listed for the lead
-    assert sorted(set(citing) - allowed) == []
+    """The design facts are a page of the site (docs/design-facts.md): no file
+    of the repository cites a design document outside it."""
+    files = subprocess.run(
+        ["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True
+    ).stdout.split()
+    citing = [
+        name
+        for name in files
+        if name != "tests/test_docs.py"
+        and (ROOT / name).is_file()
+        and "DESIGN.md" in (ROOT / name).read_text(errors="replace")
+    ]
+    assert citing == []
 
 
 def test_every_scenario_has_its_diagram_on_a_law_page():

@@ -359,6 +359,41 @@ def test_the_logged_contact_force_is_that_of_the_contact_results(robot, controll
         np.testing.assert_allclose(logged, truth, rtol=0, atol=1e-9)
 
 
+@pytest.mark.parametrize(
+    "wall", [{"wall.mount_stiffness": 3e5}, {"wall.motion.kind": "sinusoid"}], ids=str
+)
+def test_the_logged_contact_force_on_a_track_is_that_of_the_contact_results(wall):
+    """A face on its track (a soft mount, or moving): the logged force balances
+    the track's reaction, the weight and the face's acceleration; it equals
+    the sum over Drake's ContactResults to 1e-9 N while the face moves."""
+    from pydrake.systems.analysis import Simulator
+
+    from drake_control import build_scenario
+    from drake_control.sensors.ground_truth import ContactForceMonitor
+
+    scenario = build_scenario(load_scenario("force-direct", duration=2.5, **wall))
+    monitor = ContactForceMonitor(scenario.plant)
+    monitor_context = monitor.CreateDefaultContext()
+    simulator = Simulator(scenario.diagram)
+    wall_force = scenario.diagram.GetSubsystemByName("contact_force")
+    assert wall_force.on_track
+    plant = scenario.plant
+    track = plant.GetJointByName("wall_motion")
+    for t in (1.5, 2.0, 2.5):
+        simulator.AdvanceTo(t)
+        context = simulator.get_context()
+        plant_context = plant.GetMyContextFromRoot(context)
+        monitor.get_input_port().FixValue(
+            monitor_context, plant.get_contact_results_output_port().Eval(plant_context)
+        )
+        truth = monitor.get_output_port().Eval(monitor_context)
+        logged = wall_force.get_output_port().Eval(wall_force.GetMyContextFromRoot(context))
+        assert truth[0] > 5.0, "in contact"
+        if "wall.motion.kind" in wall and t >= 2.0:  # the sinusoid starts at 1.5 s
+            assert abs(track.get_translation_rate(plant_context)) > 1e-4, "the face moves"
+        np.testing.assert_allclose(logged, truth, rtol=0, atol=1e-9)
+
+
 def test_the_sensor_and_the_ground_truth_share_one_reaction_read(robot):
     """In the force scenarios one WeldReaction reads the plant's reaction forces
     for both the wrist sensor's weld and the wall's (each read converts all of
@@ -367,7 +402,7 @@ def test_the_sensor_and_the_ground_truth_share_one_reaction_read(robot):
 
     from drake_control import build_scenario
     from drake_control.robots.models import sensor_joint
-    from drake_control.sensors.ground_truth import wall_weld
+    from drake_control.sensors.ground_truth import wall_joint
     from drake_control.sensors.weld_reaction import WeldReaction
 
     scenario = build_scenario(load_scenario("force-parallel", robot=robot, duration=1.0))
@@ -386,7 +421,7 @@ def test_the_sensor_and_the_ground_truth_share_one_reaction_read(robot):
         readers[0].get_output_port().Eval(readers[0].GetMyContextFromRoot(simulator.get_context()))
     )
     singles = []
-    for joint in (sensor_joint(plant, scenario.robot_instance), wall_weld(plant)):
+    for joint in (sensor_joint(plant, scenario.robot_instance), wall_joint(plant)):
         single = WeldReaction(plant, joint)
         context = single.CreateDefaultContext()
         single.get_input_port().FixValue(context, forces)

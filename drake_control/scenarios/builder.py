@@ -78,7 +78,7 @@ from drake_control.scenarios.motions import (
     task_path,
 )
 from drake_control.scenarios.registry import ScenarioSpec, resolve, scenario_spec
-from drake_control.sensors.ground_truth import ContactForceMonitor, WallForce, wall_weld
+from drake_control.sensors.ground_truth import WallForce, wall_joint
 from drake_control.sensors.weld_reaction import WeldReaction
 from drake_control.sensors.wrist import WristForceSensor
 
@@ -264,19 +264,21 @@ def _scene(config: ScenarioConfig, spec: ScenarioSpec, inputs) -> _Parts:
 
 
 def _ground_truth(parts: _Parts):
-    """The logged contact force on the wall: a welded wall's weld reaction
-    (`WallForce`; in a force loop it shares the wrist sensor's read of the
-    reaction forces, `_add_sensor`), a moving face's contact results
-    (`ContactForceMonitor`)."""
+    """The logged contact force on the wall, from the reaction of the joint
+    that holds it (`WallForce`: its weld, or its track with the face's
+    acceleration); in a force loop it shares the wrist sensor's read of the
+    reaction forces (`_add_sensor`)."""
     builder, plant = parts.builder, parts.plant
-    if plant.HasJointNamed("wall_motion"):
-        monitor = builder.AddNamedSystem("contact_force", ContactForceMonitor(plant))
-        builder.Connect(plant.get_contact_results_output_port(), monitor.get_input_port())
-        return monitor
     shared = parts.spec.force_loop is not None
     contact = builder.AddNamedSystem("contact_force", WallForce(plant, weld_reading=shared))
     if not shared:
         builder.Connect(plant.get_reaction_forces_output_port(), contact.get_input_port())
+    if contact.on_track:
+        wall = plant.GetModelInstanceByName("wall")
+        builder.Connect(
+            plant.get_generalized_acceleration_output_port(wall),
+            contact.get_input_port_wall_acceleration(),
+        )
     return contact
 
 
@@ -679,15 +681,12 @@ def _add_sensor(parts: _Parts, contact) -> WristForceSensor:
     """The wrist sensor, reading the weld's reaction from the one read it
     shares with the ground truth `contact`."""
     config, builder, plant, robot = parts.config, parts.builder, parts.plant, parts.robot
-    welds = [sensor_joint(plant, robot)]
-    if isinstance(contact, WallForce):
-        welds.append(wall_weld(plant))
+    welds = [sensor_joint(plant, robot), wall_joint(plant)]
     reactions = builder.AddNamedSystem("weld_reactions", WeldReaction(plant, welds))
     builder.Connect(plant.get_reaction_forces_output_port(), reactions.get_input_port())
     readings = builder.AddNamedSystem("weld_readings", Demultiplexer([6] * len(welds)))
     builder.Connect(reactions.get_output_port(), readings.get_input_port())
-    if isinstance(contact, WallForce):
-        builder.Connect(readings.get_output_port(1), contact.get_input_port())
+    builder.Connect(readings.get_output_port(1), contact.get_input_port())
     sensor = builder.AddNamedSystem(
         "wrist_sensor",
         WristForceSensor(

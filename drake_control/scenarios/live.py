@@ -233,7 +233,7 @@ class InputSchedule:
             keys[key].check(value, self.origin)
 
     def start(self, keys: Mapping[str, LiveKey]):
-        """Called once the scenario's live inputs are known: `check`s them."""
+        """Called once the scenario's live inputs are known: checks them (`check`)."""
         self.check(keys)
 
     def read(self, index: int, time: float, values: dict[str, float]) -> dict[str, float]:

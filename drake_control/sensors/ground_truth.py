@@ -1,16 +1,18 @@
 """Ground truth for logging: the contact force on the wall, never read by a controller.
 
-`WallForce` (what the scenarios log) balances the wall's weld reaction;
-`ContactForceMonitor` sums Drake's ``ContactResults``; the tests check that
-the two agree. Controllers only see `WristForceSensor`.
+`WallForce` (what the scenarios log) balances the reaction of the joint
+that holds the wall (its weld, or its track); `ContactForceMonitor` sums
+Drake's ``ContactResults``; the tests check that the two agree.
+Controllers only see `WristForceSensor`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from pydrake.multibody.plant import ContactResults, MultibodyPlant
+from pydrake.multibody.tree import PrismaticJoint
 from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import AffineSystem
+from pydrake.systems.primitives import AffineSystem, Multiplexer
 
 from drake_control._systems import weak_callback
 from drake_control.sensors.weld_reaction import WeldReaction
@@ -82,8 +84,9 @@ class ContactForceMonitor(LeafSystem):
         output.SetFromVector(total)
 
 
-def wall_weld(plant: MultibodyPlant):
-    """The weld that holds the wall's body (model instance "wall") to the world."""
+def wall_joint(plant: MultibodyPlant):
+    """The joint that holds the wall's body (model instance "wall") to the
+    world: its weld, or its track ("wall_motion", a prismatic joint)."""
     wall = plant.GetModelInstanceByName("wall")
     (body,) = [plant.get_body(b) for b in plant.GetBodyIndices(wall)]
     return next(
@@ -96,24 +99,27 @@ def wall_weld(plant: MultibodyPlant):
 class WallForce(Diagram):
     """Ground truth for logging: the total contact force on the wall, world frame [N].
 
-    The wall is welded to the world and at rest, so the contact force on it
-    balances the weld's reaction and its weight: f = -(F_weld + m g). The
-    weld's reaction comes from the plant's reaction-force output (no walk
+    The wall's body (mass m) is held by one joint, its weld or its track (a
+    prismatic joint along the unit n). The contact force f, the joint's
+    reaction F_J (the plant's reaction-force output: on a track, the
+    mount's actuation along n included) and the weight balance the body's
+    acceleration: f = m s'' n - F_J - m g, with s'' = 0 for a weld (no walk
     over ``ContactResults``; `ContactForceMonitor` computes the same from
-    them, and the tests check the two agree). For logging only: controllers
-    use `WristForceSensor`.
+    them, and the tests check the two agree to 1e-9 N). For logging only:
+    controllers use `WristForceSensor`.
 
     .. pydrake_system::
 
         name: WallForce
         input_ports:
         - reaction_forces (weld_reading with weld_reading=True)
+        - wall_acceleration (on a track)
         output_ports:
         - force_on_wall
 
     Args:
         plant: the plant with the wall (finalized).
-        weld_reading: take the wall weld's reading ([torque; force] in its
+        weld_reading: take the wall joint's reading ([torque; force] in its
             child frame, 6) on an input ``weld_reading`` instead of
             ``reaction_forces``, from a `WeldReaction` that the wrist sensor
             shares (one read per step).
@@ -121,29 +127,50 @@ class WallForce(Diagram):
 
     def __init__(self, plant: MultibodyPlant, weld_reading: bool = False):
         super().__init__()
-        weld = wall_weld(plant)
+        joint = wall_joint(plant)
         context = plant.CreateDefaultContext()
-        R_WJc = weld.frame_on_child().CalcRotationMatrixInWorld(context).matrix()
-        weight_W = weld.child_body().default_mass() * plant.gravity_field().gravity_vector()
+        # A track translates the body: its child frame keeps its orientation.
+        R_WJc = joint.frame_on_child().CalcRotationMatrixInWorld(context).matrix()
+        mass = joint.child_body().default_mass()
+        weight_W = mass * plant.gravity_field().gravity_vector()
+        self.on_track = isinstance(joint, PrismaticJoint)
         builder = DiagramBuilder()
-        # force_on_wall = -R_WJc [0 I] [torque; force]_Jc - m g.
+        # force_on_wall = -R_WJc [0 I] [torque; force]_Jc + m s'' n - m g.
         D = -R_WJc @ np.hstack([np.zeros((3, 3)), np.eye(3)])
+        if self.on_track:
+            R_WJp = joint.frame_on_parent().CalcRotationMatrixInWorld(context).matrix()
+            axis_W = R_WJp @ joint.translation_axis()
+            D = np.hstack([D, mass * axis_W[:, None]])
+        inputs = D.shape[1]
         balance = builder.AddNamedSystem(
             "balance",
-            AffineSystem(np.zeros((0, 0)), np.zeros((0, 6)), [], np.zeros((3, 0)), D, -weight_W),
+            AffineSystem(
+                np.zeros((0, 0)), np.zeros((0, inputs)), [], np.zeros((3, 0)), D, -weight_W
+            ),
         )
+        reading = balance.get_input_port()
+        if self.on_track:
+            both = builder.AddNamedSystem("reading_and_acceleration", Multiplexer([6, 1]))
+            builder.Connect(both.get_output_port(), balance.get_input_port())
+            reading = both.get_input_port(0)
         if weld_reading:
-            builder.ExportInput(balance.get_input_port(), "weld_reading")
+            builder.ExportInput(reading, "weld_reading")
         else:
-            reaction = builder.AddNamedSystem("weld", WeldReaction(plant, weld))
-            builder.Connect(reaction.get_output_port(), balance.get_input_port())
+            reaction = builder.AddNamedSystem("weld", WeldReaction(plant, joint))
+            builder.Connect(reaction.get_output_port(), reading)
             builder.ExportInput(reaction.get_input_port(), "reaction_forces")
+        if self.on_track:  # the second input
+            builder.ExportInput(both.get_input_port(1), "wall_acceleration")
         builder.ExportOutput(balance.get_output_port(), "force_on_wall")
         builder.BuildInto(self)
 
     def get_input_port(self):
-        """The only input: ``reaction_forces`` or ``weld_reading``."""
+        """The first input: ``reaction_forces`` or ``weld_reading``."""
         return super().get_input_port(0)
+
+    def get_input_port_wall_acceleration(self):
+        """s'' [m/s^2] of the track (the plant's generalized acceleration of the wall)."""
+        return self.GetInputPort("wall_acceleration")
 
     def get_output_port(self):
         return self.GetOutputPort("force_on_wall")
