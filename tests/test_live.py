@@ -164,6 +164,26 @@ def test_the_deadband_keeps_a_biased_sensor_from_moving_the_arm_at_rest():
         assert least <= moved < most, (band, moved)
 
 
+def test_the_live_slide_goes_at_the_slider_speed_back_and_forth_on_its_stroke():
+    """force-parallel's live slide: x_d = x_0 + d L sin(phi), phi' = v / L, so
+    the logged x_d gives back v = s' / cos(phi) (finite differences: within
+    0.5 %): the default 5 cm/s after the rise, the slider's 8 cm/s once its
+    change (at 3 s) has settled; s stays within the stroke L."""
+    from drake_control.scenarios.builder import LIVE_STROKE
+
+    result = _live_run("force-parallel", [(3.0, "motion.slide_speed", 0.08)], duration=4.5)
+    config = resolve(load_scenario("force-parallel"))
+    d = np.array([0, 1, 0, 0, 0, 0], float)  # arm6's slide direction (its setup's)
+    s = (result.x_desired - result.x_desired[0]) @ d
+    assert np.abs(s).max() <= LIVE_STROKE + 1e-12
+    rate = np.gradient(s, result.t)
+    speed = np.abs(rate) / np.sqrt(1.0 - (s / LIVE_STROKE) ** 2)  # |cos(phi)|
+    for start, end, v in ((2.1, 2.9, 0.05), (3.6, 4.4, 0.08)):
+        window = (result.t > start) & (result.t < end)
+        np.testing.assert_allclose(speed[window], v, rtol=5e-3)
+    assert config.reference == "slide"
+
+
 def test_a_logged_session_replays_bit_for_bit(new_reference, tmp_path):
     """The CSV's live columns (at 17 digits) give back the schedule: the replay's
     states, actuation and forces equal the session's exactly."""

@@ -27,8 +27,8 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
-from pydrake.systems.framework import Context, DiagramBuilder, LeafSystem, OutputPort
-from pydrake.systems.primitives import LinearSystem, MatrixGain, Multiplexer
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem, OutputPort
+from pydrake.systems.primitives import AffineSystem, LinearSystem, MatrixGain, Multiplexer
 
 from drake_control._systems import weak_callback
 from drake_control.errors import InputError
@@ -489,12 +489,13 @@ def _ratio(keys: Mapping[str, LiveKey], key: str) -> Callable[[dict[str, float]]
     return lambda v: v[key] / default
 
 
-class LiveSlide(LeafSystem):
+class LiveSlide(Diagram):
     """Force-parallel's slide at a live speed: the pose x_d = x_0 + d L sin(phi)
     back and forth along the face (direction d, half-stroke L) with phi' =
     v / L, v the peak speed (input ``speed`` [v, v'], smoothed), rising in
     by minimum jerk over `rise` from `start` [s] (ours: a live session has no
-    end to slide toward).
+    end to slide toward). One discrete update a step holds the offset along
+    d and its two rates; C++ gains turn them into the task vectors.
 
     .. pydrake_system::
 
@@ -511,20 +512,19 @@ class LiveSlide(LeafSystem):
         self, home, direction, stroke: float, start: float, period: float, rise: float = 0.5
     ):
         super().__init__()
-        self.home, self.direction = np.asarray(home, float), np.asarray(direction, float)
-        self.stroke, self.start, self.rise, self.period = stroke, start, rise, period
-        m = self.home.size
-        self._speed = self.DeclareVectorInputPort("speed", 2)
-        self._phase = self.DeclareDiscreteState(1)
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, weak_callback(self._Advance))
-        for name, calc in (
-            ("pose", self._CalcPose),
-            ("velocity", self._CalcVelocity),
-            ("acceleration", self._CalcAcceleration),
-        ):
-            self.DeclareVectorOutputPort(
-                name, m, weak_callback(calc), prerequisites_of_calc={self.all_sources_ticket()}
-            )
+        home, direction = np.asarray(home, float), np.asarray(direction, float)
+        builder = DiagramBuilder()
+        phase = builder.AddNamedSystem("phase", _SlidePhase(stroke, start, period, rise))
+        builder.ExportInput(phase.get_input_port(), "speed")
+        for order, name in enumerate(("pose", "velocity", "acceleration")):
+            pick = np.zeros((home.size, 4))
+            pick[:, 1 + order] = direction
+            offset = home if order == 0 else np.zeros(home.size)
+            empty = (np.zeros((0, 0)), np.zeros((0, 4)), [], np.zeros((home.size, 0)))
+            along = builder.AddNamedSystem(name, AffineSystem(*empty, pick, offset))
+            builder.Connect(phase.get_output_port(), along.get_input_port())
+            builder.ExportOutput(along.get_output_port(), name)
+        builder.BuildInto(self)
 
     def get_output_port_pose(self):
         return self.GetOutputPort("pose")
@@ -535,10 +535,22 @@ class LiveSlide(LeafSystem):
     def get_output_port_acceleration(self):
         return self.GetOutputPort("acceleration")
 
-    def _rate(self, context: Context) -> tuple[float, float]:
-        """(phi', phi'') at the context's time."""
-        v, dv = self._speed.Eval(context)
-        tau = (context.get_time() - self.start) / self.rise
+
+class _SlidePhase(LeafSystem):
+    """`LiveSlide`'s state [phi, s, s', s''] (s = L sin(phi) along d), advanced
+    once a step with the speed at the step's start."""
+
+    def __init__(self, stroke: float, start: float, period: float, rise: float):
+        super().__init__()
+        self.stroke, self.start, self.rise, self.period = stroke, start, rise, period
+        self._speed = self.DeclareVectorInputPort("speed", 2)
+        state = self.DeclareDiscreteState(4)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, weak_callback(self._Advance))
+        self.DeclareStateOutputPort("along", state)
+
+    def _rate(self, t: float, v: float, dv: float) -> tuple[float, float]:
+        """(phi', phi'') at `t` for the peak speed v and its rate dv."""
+        tau = (t - self.start) / self.rise
         if tau <= 0:
             return 0.0, 0.0
         rise, rise_rate, _ = minimum_jerk(tau)
@@ -546,23 +558,11 @@ class LiveSlide(LeafSystem):
         return v * rise / self.stroke, (dv * rise + v * rise_rate) / self.stroke
 
     def _Advance(self, context: Context, state):
-        phase = context.get_discrete_state(self._phase).GetAtIndex(0)
-        state.get_mutable_vector(self._phase).SetAtIndex(
-            0, phase + self.period * self._rate(context)[0]
-        )
-
-    def _along(self, context: Context, order: int) -> float:
-        """The slide's offset along d (order 0) or its first or second rate."""
-        phi = context.get_discrete_state(self._phase).GetAtIndex(0)
-        rate, rate2 = self._rate(context)
-        L, s, c = self.stroke, math.sin(phi), math.cos(phi)
-        return (L * s, L * c * rate, L * (c * rate2 - s * rate * rate))[order]
-
-    def _CalcPose(self, context: Context, output):
-        output.SetFromVector(self.home + self._along(context, 0) * self.direction)
-
-    def _CalcVelocity(self, context: Context, output):
-        output.SetFromVector(self._along(context, 1) * self.direction)
-
-    def _CalcAcceleration(self, context: Context, output):
-        output.SetFromVector(self._along(context, 2) * self.direction)
+        phi = context.get_discrete_state(0).GetAtIndex(0)
+        v, dv = self._speed.Eval(context)
+        t = context.get_time()
+        phi += self.period * self._rate(t, v, dv)[0]
+        rate, rate2 = self._rate(t + self.period, v, dv)
+        L, sin, cos = self.stroke, math.sin(phi), math.cos(phi)
+        along = [phi, L * sin, L * cos * rate, L * (cos * rate2 - sin * rate * rate)]
+        state.get_mutable_vector(0).SetFromVector(along)
