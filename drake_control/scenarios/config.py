@@ -134,13 +134,16 @@ class ForceConfig:
     contact_threshold: float | None = None
     """[N] The measured normal force that is contact: the approach brakes and
     hands the force over to the admittance (`drake_control.controllers.approach`);
-    None: min(0.1 abs(force_reference), 0.5 N), plus 5 times the sensor's noise."""
+    None: min(0.1 abs(force_reference), 0.5 N), at least 0.05 N, plus 5 times the
+    sensor's noise."""
 
     braking: float = 3.0
     """[m/s^2] The approach's deceleration when it meets the surface: a light
     touch on a hard wall stays under its reference (the stop adds
-    v^2 / (2 braking) = 0.15 mm of depth at 3 cm/s), and the torques of the
-    stop (Lambda braking, 45 N on arm6) stay those of the motions."""
+    v^2 / (2 braking) = 0.15 mm of depth at 3 cm/s, and 0.07 mm more for the
+    5 ms in which the deceleration rises); the stop's force Lambda braking
+    (45 N on arm6) comes over that rise, its torques moving by at most 4.2 N m
+    a step."""
 
     deadband: float = 0.0
     """[N] Half-width of the deadband with hysteresis on the admittance's
