@@ -56,7 +56,7 @@ def _free_run(robot: str, part: int, duration: float, meshcat: Meshcat):
 
     def run():
         if part >= 4:
-            meshcat.StartRecording(set_visualizations_while_recording=True)
+            meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=True)
         simulator = Simulator(scenario.diagram)
         simulator.Initialize()
         cpu, start = time.process_time(), time.perf_counter()
@@ -87,7 +87,7 @@ def bench_live(settings: Settings) -> dict:
         }
         meshcat = _meshcat()
         session = LiveSession(load_scenario(SCENARIO, robot=robot, duration=duration), meshcat)
-        meshcat.StartRecording(set_visualizations_while_recording=True)
+        meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=True)
         result = session.run()
         meshcat.StopRecording()
         out[robot] = dict(

@@ -14,11 +14,12 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame, ModelInstanceIndex, PrismaticJoint
-from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import MatrixGain, Multiplexer
+from pydrake.symbolic import Variable, sqrt
+from pydrake.symbolic import max as symbolic_max
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import MatrixGain, Multiplexer, SymbolicVectorSystem
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_control._systems import weak_callback
 from drake_control.errors import InputError
 from drake_control.references.trajectories import rest_to_rest
 from drake_control.robots.models import DRAKE_NAMESPACE, make_parser, models_dir
@@ -399,16 +400,18 @@ class WallMount(Diagram):
         super().__init__()
         self.mass = float(mass)
         builder = DiagramBuilder()
-        if stiffness is None:
-            mount = builder.AddNamedSystem("mount", _LiveMount(self.mass))
-            builder.ExportInput(mount.GetInputPort("stiffness"), "stiffness")
+        live = stiffness is None
+        if live:
+            mount = builder.AddNamedSystem("mount", _live_mount(self.mass))
         else:
             k, d = mount_gains(stiffness, self.mass)
             mount = builder.AddNamedSystem("mount", MatrixGain(np.array([[-k, -d, k, d]])))
-        both = builder.AddNamedSystem("state_and_target", Multiplexer([2, 2]))
-        builder.ExportInput(both.get_input_port(0), "wall_state")
-        builder.ExportInput(both.get_input_port(1), "target")
-        builder.Connect(both.get_output_port(), mount.get_input_port(0))
+        inputs = builder.AddNamedSystem("inputs", Multiplexer([2, 2, 1] if live else [2, 2]))
+        builder.ExportInput(inputs.get_input_port(0), "wall_state")
+        builder.ExportInput(inputs.get_input_port(1), "target")
+        if live:
+            builder.ExportInput(inputs.get_input_port(2), "stiffness")
+        builder.Connect(inputs.get_output_port(), mount.get_input_port(0))
         builder.ExportOutput(mount.get_output_port(), "actuation")
         builder.BuildInto(self)
 
@@ -425,22 +428,11 @@ class WallMount(Diagram):
         return self.GetOutputPort("actuation")
 
 
-class _LiveMount(LeafSystem):
-    """`WallMount`'s law with k from the input ``stiffness``."""
-
-    def __init__(self, mass: float):
-        super().__init__()
-        self.mass = mass
-        self._both = self.DeclareVectorInputPort("state_and_target", 4)
-        self._stiffness = self.DeclareVectorInputPort("stiffness", 1)
-        self.DeclareVectorOutputPort(
-            "actuation",
-            1,
-            weak_callback(self._CalcActuation),
-            prerequisites_of_calc={self.all_input_ports_ticket()},
-        )
-
-    def _CalcActuation(self, context, output):
-        s, v, s_d, v_d = self._both.Eval(context)
-        k, d = mount_gains(self._stiffness.Eval(context)[0], self.mass)
-        output.SetAtIndex(0, k * (s_d - s) + d * (v_d - v))
+def _live_mount(mass: float) -> SymbolicVectorSystem:
+    """`WallMount`'s law with k from its second input, evaluated in C++ (a
+    Python system a step would cost more than the law): input [s, s', s_d,
+    s'_d, k], output u."""
+    s, v, s_d, v_d, k = (Variable(name) for name in ("s", "v", "s_d", "v_d", "k"))
+    spring = symbolic_max(k, 0.0)
+    u = spring * (s_d - s) + 2.0 * sqrt(spring * mass) * (v_d - v)
+    return SymbolicVectorSystem(input=[s, v, s_d, v_d, k], output=[u])

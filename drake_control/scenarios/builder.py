@@ -198,7 +198,8 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None, input
     if live is not None:
         parts.log("live", live.values)
     if meshcat is not None:
-        _visualize(parts, meshcat, contact_forces=spec.force_loop is not None)
+        period = 1.0 / config.live.frame_rate if live is not None else None
+        _visualize(parts, meshcat, contact_forces=spec.force_loop is not None, period=period)
     diagram = builder.Build()
     diagram.set_name(f"{config.controller}_{plant.GetModelInstanceName(parts.robot)}")
     return Scenario(
@@ -411,15 +412,16 @@ def _connect_actuation(parts: _Parts, controller):
     parts.builder.Connect(actuation, parts.plant.get_actuation_input_port(parts.robot))
 
 
-def _visualize(parts: _Parts, meshcat: Meshcat, contact_forces: bool):
-    """MeshCat: the illustration geometry, and the contact forces of a force loop."""
-    MeshcatVisualizer.AddToBuilder(
-        parts.builder, parts.scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration)
-    )
+def _visualize(parts: _Parts, meshcat: Meshcat, contact_forces: bool, period: float | None):
+    """MeshCat: the illustration geometry, and the contact forces of a force
+    loop; published every `period` [s] (MeshCat's default where None)."""
+    params = MeshcatVisualizerParams(role=Role.kIllustration)
+    contact = ContactVisualizerParams(newtons_per_meter=200.0)
+    if period is not None:
+        params.publish_period = contact.publish_period = period
+    MeshcatVisualizer.AddToBuilder(parts.builder, parts.scene_graph, meshcat, params)
     if contact_forces:
-        ContactVisualizer.AddToBuilder(
-            parts.builder, parts.plant, meshcat, ContactVisualizerParams(newtons_per_meter=200.0)
-        )
+        ContactVisualizer.AddToBuilder(parts.builder, parts.plant, meshcat, contact)
 
 
 def admittance_parameters(

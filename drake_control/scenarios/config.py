@@ -187,6 +187,10 @@ class LiveConfig:
     in the actuation beyond what the new values ask of the current error);
     the force reference rises over `force.ramp_time`, minimum jerk."""
 
+    frame_rate: float = 30.0
+    """[1/s] How often MeshCat shows a live session (the robot and the
+    contact forces): a share of the real-time budget."""
+
 
 def default_plant_config() -> MultibodyPlantConfig:
     """The scenarios' plant: hydroelastic contact with point-contact fallback,
@@ -446,6 +450,7 @@ def _check_sections(config: ScenarioConfig):
     _number("force.deadband", force.deadband, minimum=0.0)
     live = config.live
     _number("live.ramp_time", live.ramp_time, minimum=0.0, strict=True)
+    _number("live.frame_rate", live.frame_rate, minimum=0.0, strict=True)
     steps = _number("live.poll_period", live.poll_period, minimum=0.0, strict=True) / (
         config.time_step
     )

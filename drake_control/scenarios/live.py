@@ -27,12 +27,20 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
+from pydrake.symbolic import Variable, cos, sin
+from pydrake.symbolic import max as symbolic_max
+from pydrake.symbolic import min as symbolic_min
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem, OutputPort
-from pydrake.systems.primitives import AffineSystem, LinearSystem, MatrixGain, Multiplexer
+from pydrake.systems.primitives import (
+    AffineSystem,
+    LinearSystem,
+    MatrixGain,
+    Multiplexer,
+    SymbolicVectorSystem,
+)
 
 from drake_control._systems import weak_callback
 from drake_control.errors import InputError
-from drake_control.references.trajectories import minimum_jerk
 from drake_control.robots.wall import RIGID_MOUNT
 from drake_control.scenarios.config import ScenarioConfig
 from drake_control.scenarios.registry import scenario_spec
@@ -494,8 +502,9 @@ class LiveSlide(Diagram):
     back and forth along the face (direction d, half-stroke L) with phi' =
     v / L, v the peak speed (input ``speed`` [v, v'], smoothed), rising in
     by minimum jerk over `rise` from `start` [s] (ours: a live session has no
-    end to slide toward). One discrete update a step holds the offset along
-    d and its two rates; C++ gains turn them into the task vectors.
+    end to slide toward). The phase and the offset along d with its two
+    rates are one symbolic system, C++ affine maps turn them into the task
+    vectors (no Python in the loop).
 
     .. pydrake_system::
 
@@ -514,13 +523,13 @@ class LiveSlide(Diagram):
         super().__init__()
         home, direction = np.asarray(home, float), np.asarray(direction, float)
         builder = DiagramBuilder()
-        phase = builder.AddNamedSystem("phase", _SlidePhase(stroke, start, period, rise))
+        phase = builder.AddNamedSystem("phase", _slide_phase(stroke, start, period, rise))
         builder.ExportInput(phase.get_input_port(), "speed")
         for order, name in enumerate(("pose", "velocity", "acceleration")):
-            pick = np.zeros((home.size, 4))
-            pick[:, 1 + order] = direction
+            pick = np.zeros((home.size, 3))
+            pick[:, order] = direction
             offset = home if order == 0 else np.zeros(home.size)
-            empty = (np.zeros((0, 0)), np.zeros((0, 4)), [], np.zeros((home.size, 0)))
+            empty = (np.zeros((0, 0)), np.zeros((0, 3)), [], np.zeros((home.size, 0)))
             along = builder.AddNamedSystem(name, AffineSystem(*empty, pick, offset))
             builder.Connect(phase.get_output_port(), along.get_input_port())
             builder.ExportOutput(along.get_output_port(), name)
@@ -536,33 +545,27 @@ class LiveSlide(Diagram):
         return self.GetOutputPort("acceleration")
 
 
-class _SlidePhase(LeafSystem):
-    """`LiveSlide`'s state [phi, s, s', s''] (s = L sin(phi) along d), advanced
-    once a step with the speed at the step's start."""
-
-    def __init__(self, stroke: float, start: float, period: float, rise: float):
-        super().__init__()
-        self.stroke, self.start, self.rise, self.period = stroke, start, rise, period
-        self._speed = self.DeclareVectorInputPort("speed", 2)
-        state = self.DeclareDiscreteState(4)
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, weak_callback(self._Advance))
-        self.DeclareStateOutputPort("along", state)
-
-    def _rate(self, t: float, v: float, dv: float) -> tuple[float, float]:
-        """(phi', phi'') at `t` for the peak speed v and its rate dv."""
-        tau = (t - self.start) / self.rise
-        if tau <= 0:
-            return 0.0, 0.0
-        rise, rise_rate, _ = minimum_jerk(tau)
-        rise_rate /= self.rise
-        return v * rise / self.stroke, (dv * rise + v * rise_rate) / self.stroke
-
-    def _Advance(self, context: Context, state):
-        phi = context.get_discrete_state(0).GetAtIndex(0)
-        v, dv = self._speed.Eval(context)
-        t = context.get_time()
-        phi += self.period * self._rate(t, v, dv)[0]
-        rate, rate2 = self._rate(t + self.period, v, dv)
-        L, sin, cos = self.stroke, math.sin(phi), math.cos(phi)
-        along = [phi, L * sin, L * cos * rate, L * (cos * rate2 - sin * rate * rate)]
-        state.get_mutable_vector(0).SetFromVector(along)
+def _slide_phase(stroke: float, start: float, period: float, rise: float):
+    """`LiveSlide`'s phase phi (discrete, advanced a step by phi' T) and its
+    output [s, s', s''] (s = L sin(phi) along d) from the input [v, v'],
+    evaluated in C++: phi' = v r / L, phi'' = (v' r + v r') / L with r the
+    minimum-jerk rise 10 tau^3 - 15 tau^4 + 6 tau^5, tau = (t - start) /
+    rise clamped to [0, 1]."""
+    t, phi, v, dv = (Variable(name) for name in ("t", "phi", "v", "dv"))
+    tau = symbolic_min(symbolic_max((t - start) / rise, 0.0), 1.0)
+    r = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+    r_rate = 30.0 * tau**2 * (1.0 - tau) ** 2 / rise
+    rate, rate2 = v * r / stroke, (dv * r + v * r_rate) / stroke
+    along = [
+        stroke * sin(phi),
+        stroke * cos(phi) * rate,
+        stroke * (cos(phi) * rate2 - sin(phi) * rate * rate),
+    ]
+    return SymbolicVectorSystem(
+        time=t,
+        state=[phi],
+        input=[v, dv],
+        dynamics=[phi + period * rate],
+        output=along,
+        time_period=period,
+    )
