@@ -68,6 +68,11 @@ def test_set_and_vary_read_the_same_keys_and_values(setting):
         ("kp=nan", "kp must be finite, got nan"),
         ("wall.hydroelastic_modulus=-1", "hydroelastic_modulus must be > 0"),
         ("sensor.delay_steps=1.5", "sensor.delay_steps"),
+        ("live.poll_period=0.0015", "a whole number of time steps"),
+        ("sensor.bias=[1,2]", "sensor.bias must be empty or six numbers"),
+        ("force.deadband=-0.1", "force.deadband"),
+        ("wall.mount_stiffness=0", "wall.mount_stiffness must be > 0 N/m"),
+        ("live.frame_rate=0", "live.frame_rate"),
     ],
 )
 def test_set_and_vary_refuse_the_same_values_with_the_same_line(setting, message, capsys):

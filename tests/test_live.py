@@ -318,6 +318,28 @@ def test_a_live_session_replays_bit_for_bit(slider_session):
     np.testing.assert_array_equal(replayed[: len(logged), exact], logged[:, exact])
 
 
+def test_the_live_command_runs_its_duration_without_a_terminal_and_says_how_to_replay(
+    tmp_path, capsys
+):
+    """`drake-control live` with --duration (stdin is no terminal under pytest)
+    runs that long at real time, writes the CSV with its live columns and
+    prints the replay command; a replay of a CSV from another scenario is
+    refused in one line naming the inputs it does not have."""
+    from drake_control.cli import main
+
+    path = tmp_path / "live.csv"
+    argv = ["live", "force-direct", "--duration", "0.3", "--quiet", "--csv", str(path)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "MeshCat: http://" in out and f"--inputs {path}" in out
+    header = path.read_text().splitlines()[0]
+    assert "live_force_reference [N]" in header and "live_tare [count]" in header
+    assert main(["run", "joint-pd", "--no-meshcat", "--quiet", "--inputs", str(path)]) == 2
+    error = capsys.readouterr().err.strip()
+    assert len(error.splitlines()) == 1, error
+    assert "unknown live input 'force" in error and "valid inputs: gains.natural_frequency" in error
+
+
 CLICK = """(() => {
   const row = Array.from(document.querySelectorAll('li.cr.function')).find(
     e => e.querySelector('.property-name').textContent === %r);
