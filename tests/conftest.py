@@ -83,12 +83,6 @@ def _sequential_ik(task, x_r, q_start):
     return out
 
 
-# Plain names that tests/test_redundancy.py and tests/test_robot_file.py still
-# import (`from conftest import ...`); the fixtures of the same names are the way in.
-controller_model = _controller_model
-critically_damped = _critically_damped
-
-
 @pytest.fixture(scope="session")
 def sequential_ik():
     """sequential_ik(task, x_r, q_start): `solve_ik` of each pose of a path from the

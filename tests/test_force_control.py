@@ -4,8 +4,6 @@ Ground truth is the hydroelastic contact force on the wall (ContactResults);
 the controllers only ever see the wrist sensor.
 """
 
-import dataclasses
-
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
@@ -257,10 +255,11 @@ def test_parallel_composition_sums_references():
 
 
 def test_sensor_noise_is_seeded_and_filtered():
-    """Judged in free space, before the tool reaches the wall (at about 1 s)."""
+    """Judged in free space, before the tool reaches the wall (at about 1 s);
+    another seed draws other noise (that a seed repeats is among the
+    contracts' determinism, tests/test_contracts.py)."""
     base = dict(robot="planar2", duration=0.25)
     noisy = simulate(load_scenario("force-direct", sensor_noise=0.5, seed=3, **base))
-    again = simulate(load_scenario("force-direct", sensor_noise=0.5, seed=3, **base))
     other = simulate(load_scenario("force-direct", sensor_noise=0.5, seed=4, **base))
     filtered = simulate(
         load_scenario(
@@ -268,17 +267,22 @@ def test_sensor_noise_is_seeded_and_filtered():
         )
     )
     free = noisy.t < 0.2
-    assert np.array_equal(noisy.force_measured, again.force_measured)
     assert not np.array_equal(noisy.force_measured, other.force_measured)
     raw_std = noisy.force_measured[free, 0].std()
     assert 0.4 < raw_std < 0.6, f"noise std {raw_std:.3f} N, configured 0.5 N"
     assert filtered.force_measured[free, 0].std() < 0.5 * raw_std
 
 
-def test_wall_config_round_trips_through_replace():
-    config = load_scenario("force-direct", robot="planar2")
-    moved = dataclasses.replace(config, wall=dataclasses.replace(config.wall, offset=0.01))
-    assert moved.wall.surface_x == pytest.approx(config.wall.nominal_x + 0.01)
+def test_the_face_is_where_the_offset_puts_it(scenario_run):
+    """wall.offset moves the real face along n (the controllers keep the
+    nominal one): pressing the same 10 N, the tool rests 1 cm farther along
+    +x on a face 1 cm farther (the same depth at the same force: within
+    0.05 mm)."""
+    near = scenario_run("force-direct", "planar2", duration=2.5)
+    far = scenario_run("force-direct", "planar2", duration=2.5, **{"wall.offset": 0.01})
+    for result in (near, far):
+        assert abs(result.force_normal[-1] - 10.0) < 0.05, "pressing 10 N"
+    assert far.x[-1, 0] - near.x[-1, 0] == pytest.approx(0.01, abs=5e-5)
 
 
 @pytest.mark.slow

@@ -247,9 +247,7 @@ def test_bad_task_axes_are_one_line_naming_them(axes, words):
 
 
 @pytest.mark.parametrize("law", [InverseJacobianController, TaskInverseDynamicsController])
-def test_the_inverse_jacobian_laws_refuse_more_axes_than_joints(law):
-    from conftest import controller_model
-
+def test_the_inverse_jacobian_laws_refuse_more_axes_than_joints(law, controller_model):
     task = TaskSpace(controller_model("planar2"), axes=("x", "z", "theta"))
     with pytest.raises(InputError) as error:
         law(task, 1.0, 1.0)

@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import critically_damped
 
 from drake_control import build_scenario, load_scenario, load_scenario_file, simulate
 from drake_control.errors import InputError
@@ -86,7 +85,7 @@ def test_the_derived_home_faces_the_wall_just_before_it():
 # -- The laws on a third-party arm ---------------------------------------------
 
 
-def test_ur5_joint_inverse_dynamics_error_follows_7_19():
+def test_ur5_joint_inverse_dynamics_error_follows_7_19(critically_damped):
     """As for arm6: e(t) = e0 (1 + w t) exp(-w t) within 2 % of |e0|."""
     omega = 12.0
     offset = [0.05, -0.05, -0.05, 0.05, 0.05, 0.05]
@@ -142,7 +141,7 @@ def test_the_models_own_tool_frame_is_controlled_when_asked():
 # -- A redundant arm with fingers ----------------------------------------------
 
 
-def test_panda_with_locked_fingers_joint_inverse_dynamics_follows_7_19():
+def test_panda_with_locked_fingers_joint_inverse_dynamics_follows_7_19(critically_damped):
     omega = 12.0
     offset = [0.05, -0.05, 0.05, 0.05, 0.05, 0.05, 0.05]
     result = run(

@@ -51,7 +51,7 @@ from pydrake.systems.primitives import Demultiplexer
 
 from drake_control._systems import weak_callback
 from drake_control.errors import InputError
-from drake_control.references.trajectories import minimum_jerk
+from drake_control.references.trajectories import ReferenceOutputs, minimum_jerk
 
 RELEASE_SHARE = 0.5
 """The release threshold over the contact threshold (hysteresis)."""
@@ -121,7 +121,7 @@ def _number(name: str, value, strictly_positive: bool | None = None):
         raise InputError(f"{name} must be >= 0, got {value}")
 
 
-class ContactApproach(Diagram):
+class ContactApproach(ReferenceOutputs, Diagram):
     """Approach at v_t, then v_a; brake at a_b on contact; hand the force over to the admittance.
 
     .. pydrake_system::
@@ -193,15 +193,6 @@ class ContactApproach(Diagram):
 
     def get_input_port_live(self) -> InputPort:
         return self.GetInputPort("live")
-
-    def get_output_port_pose(self):
-        return self.GetOutputPort("pose")
-
-    def get_output_port_velocity(self):
-        return self.GetOutputPort("velocity")
-
-    def get_output_port_acceleration(self):
-        return self.GetOutputPort("acceleration")
 
     def get_output_port_desired_force(self):
         return self.GetOutputPort("desired_force")

@@ -41,6 +41,7 @@ from pydrake.systems.primitives import (
 
 from drake_control._systems import weak_callback
 from drake_control.errors import InputError
+from drake_control.references.trajectories import ReferenceOutputs
 from drake_control.robots.wall import RIGID_MOUNT
 from drake_control.scenarios.config import ScenarioConfig
 from drake_control.scenarios.registry import scenario_spec
@@ -497,7 +498,7 @@ def _ratio(keys: Mapping[str, LiveKey], key: str) -> Callable[[dict[str, float]]
     return lambda v: v[key] / default
 
 
-class LiveSlide(Diagram):
+class LiveSlide(ReferenceOutputs, Diagram):
     """Force-parallel's slide at a live speed: the pose x_d = x_0 + d L sin(phi)
     back and forth along the face (direction d, half-stroke L) with phi' =
     v / L, v the peak speed (input ``speed`` [v, v'], smoothed), rising in
@@ -534,15 +535,6 @@ class LiveSlide(Diagram):
             builder.Connect(phase.get_output_port(), along.get_input_port())
             builder.ExportOutput(along.get_output_port(), name)
         builder.BuildInto(self)
-
-    def get_output_port_pose(self):
-        return self.GetOutputPort("pose")
-
-    def get_output_port_velocity(self):
-        return self.GetOutputPort("velocity")
-
-    def get_output_port_acceleration(self):
-        return self.GetOutputPort("acceleration")
 
 
 def _slide_phase(stroke: float, start: float, period: float, rise: float):
