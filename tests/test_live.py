@@ -139,6 +139,27 @@ def test_a_tare_in_contact_moves_the_reading_smoothly_and_not_the_commanded_forc
     assert steps < 0.1 * jump, (steps, jump)
 
 
+def test_the_deadband_is_a_play_of_its_half_width():
+    """ForceDeadband: the error the admittance sees, e', holds while the
+    measured error e moves within +-w of it, then follows e at w behind
+    (e' = clip(e'_prev, e - w, e + w)); the force it passes is f_r - e'."""
+    from pydrake.systems.analysis import Simulator
+
+    from drake_control import ForceDeadband
+
+    band = ForceDeadband(1, 0.5, period=STEP)
+    simulator = Simulator(band)
+    context = simulator.get_mutable_context()
+    band.get_input_port_desired_force().FixValue(context, [0.0])
+    simulator.Initialize()
+    played = []
+    for k, error in enumerate((0.3, -0.4, 0.9, 0.6, 0.2, -0.6)):  # e = f_r - f, f_r = 0
+        band.get_input_port_measured_force().FixValue(context, [-error])
+        played.append(-band.get_output_port().Eval(context)[0])
+        simulator.AdvanceTo((k + 1) * STEP)  # the step's update holds e'
+    np.testing.assert_allclose(played, [0.0, 0.0, 0.4, 0.4, 0.4, -0.1], atol=1e-15)
+
+
 def _resting(deadband):
     """force-direct on arm6 with no force reference (no approach) for 2 s and a
     sensor biased by 0.3 N on each force axis of its frame."""
@@ -352,14 +373,15 @@ CLICK = """(() => {
 def test_the_live_page_has_the_sliders_and_buttons_and_its_stop_ends_the_run():
     """Chromium on a live session's page: every live input has its slider and
     the session its buttons; pause holds the simulated clock while the page
-    waits, resume lets it go on, stop ends the run."""
+    waits, resume lets it go on, reset starts the run over (the Result holds
+    the run since), tare is logged as applied, stop ends the run."""
     import tempfile
     import threading
     import time
 
     from test_browser import DevToolsPipe, Page, _chromium
 
-    from drake_control.live.controls import PAUSE, STOP, MeshcatControls
+    from drake_control.live.controls import PAUSE, RESET, STOP, TARE_BUTTON, MeshcatControls
     from drake_control.live.session import LiveSession
 
     chromium = _chromium()
@@ -390,6 +412,11 @@ def test_the_live_page_has_the_sliders_and_buttons_and_its_stop_ends_the_run():
                     page.evaluate(CLICK % PAUSE)
                     time.sleep(1.0)
                     seen["resumed"] = context.get_time()
+                    page.evaluate(CLICK % RESET)
+                    time.sleep(1.0)
+                    page.evaluate(CLICK % TARE_BUTTON)
+                    time.sleep(0.5)
+                    seen["stopped"] = context.get_time()
                     page.evaluate(CLICK % STOP)
                 finally:
                     browser.close()
@@ -401,9 +428,13 @@ def test_the_live_page_has_the_sliders_and_buttons_and_its_stop_ends_the_run():
     result = session.run()
     thread.join(30)
     assert not errors, errors
-    for name in [*names, "Tare the wrist sensor", PAUSE, STOP]:
+    for name in [*names, TARE_BUTTON, PAUSE, RESET, STOP]:
         assert name in seen["text"], name
     held, later = seen["paused"]
     assert later == held, "the clock moved while paused"
     assert seen["resumed"] > held + 0.1, "resume must let the clock go on"
+    assert session.resets == 1 and result.t[0] == 0.0
+    assert seen["stopped"] < seen["resumed"], "reset must take the clock back to 0"
+    assert result.t[-1] < seen["stopped"] + 0.5, "the Result holds the run since the reset"
     assert result.t[-1] < 30.0, "stop must end the run"
+    assert result.live["live_tare [count]"][-1] == 1.0, "the tare, as applied"
