@@ -36,7 +36,7 @@ def cases() -> dict[str, dict]:
     from drake_control import scenario_names
 
     robots = {"arm6": dict(robot="arm6"), "planar2": dict(robot="planar2")}
-    robots["ur5"] = dict(robot=ur5(), flange="tool0")
+    robots["ur5"] = {"robot": ur5(), "robot_options.flange": "tool0"}
     return {
         f"{robot}/{name}": dict(
             name=name, duration=1.2 if name.startswith("force") else 0.6, **settings

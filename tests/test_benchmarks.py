@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 
+from drake_control import ROBOTS
 from drake_control.scenarios.registry import SECTIONS
 
 BENCHMARK = Path(__file__).resolve().parents[1] / "benchmarks" / "run.py"
@@ -73,7 +74,12 @@ def test_smoke_writes_every_section(smoke):
     assert set(document) >= {"meta", "results", "targets"}
     assert document["meta"]["mode"] == "smoke"
     results = document["results"]
-    assert set(results) == {"joint", "task", "force", "redundancy", "growth", "memory", "sweep"}
+    assert set(results) == {
+        "joint", "task", "force", "redundancy", "growth", "memory", "live", "sweep"
+    }  # fmt: skip
+    assert set(results["live"]) == set(ROBOTS)
+    for entry in results["live"].values():
+        assert entry["session_realtime"] > 0 and len(entry["share_of_the_loop"]) == 4
     assert set(results["redundancy"]["arms"]) == {"Panda (7 joints)", "UR5 (6 joints)"}
     assert results["sweep"]["all_ok"] and results["sweep"]["throughput_ratio"] > 0
     assert set(results["joint"]) == set(JOINT_PAIRS)
@@ -124,8 +130,9 @@ def test_every_target_is_reported(smoke):
     names = [t["name"] for t in document["targets"]]
     # Joint pairs against the one-crossing floor, the force loops in plants,
     # make_result per scenario, the redundant controller's cost, growth, memory per
-    # build and per run of one build.
-    assert len(names) == len(JOINT_PAIRS) + len(TASK_SCENARIOS) + 2 * len(FORCE_SCENARIOS) + 4
+    # build and per run of one build, a live session's real time per robot.
+    expected = len(JOINT_PAIRS) + len(TASK_SCENARIOS) + 2 * len(FORCE_SCENARIOS) + 4
+    assert len(names) == expected + len(ROBOTS)
     for target in document["targets"]:
         assert isinstance(target["passed"], bool)
         assert ("[PASS] " + target["name"]) in stdout or ("[FAIL] " + target["name"]) in stdout

@@ -132,13 +132,18 @@ def test_the_run_starts_in_equilibrium(robot, controller, scenario_run):
     and the sensor starts from the tool at rest, so over the first 50 ms
     (free space) no torque moves by more than 0.1 N m a step (a ramp of
     Lambda J T a step, 0.049 N m on arm6; the first design jumped by 22 N m)
-    and the sensor reads under 0.1 N (it read 1.5 N)."""
+    and the sensor reads only the tool's inertia m a, which the approach's
+    acceleration keeps under INERTIA_SHARE of the contact threshold
+    (0.125 N; 1 % for the sensor's model of the tool; it read 1.5 N)."""
+    from drake_control.scenarios.builder import INERTIA_SHARE, contact_threshold
+
     result = scenario_run(controller, robot)
     start = result.t < 0.05
     assert np.abs(result.force_contact[start]).max() == 0.0, "free space"
     steps = np.abs(np.diff(result.actuation[start], axis=0)).max()
     assert steps < 0.1, f"torque step {steps:.3g} N m"
-    assert np.abs(result.force_measured[start]).max() < 0.1
+    inertia = INERTIA_SHARE * contact_threshold(load_scenario(controller, robot=robot))
+    assert np.abs(result.force_measured[start]).max() < 1.01 * inertia
     assert result.force_desired[0].max() == 0.0
 
 
