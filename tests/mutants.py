@@ -68,23 +68,23 @@ MUTANTS = [
     Mutant(
         "pd-gravity-sign",
         "drake_control/controllers/joint.py",
-        "return self._gains @ e + self._gravity()",
-        "return self._gains @ e - self._gravity()",
+        "return self._gain_matrix(context) @ e + self._gravity()",
+        "return self._gain_matrix(context) @ e - self._gravity()",
         "7.7 with the gravity compensation's sign flipped",
     ),
     Mutant(
         "joint-inverse-dynamics-feedback-sign",
         "drake_control/controllers/joint.py",
-        "self._desired_acceleration.Eval(context) + self._gains @ e",
-        "self._desired_acceleration.Eval(context) - self._gains @ e",
+        "self._desired_acceleration.Eval(context) + self._gain_matrix(context) @ e",
+        "self._desired_acceleration.Eval(context) - self._gain_matrix(context) @ e",
         "7.18 with its PD terms' sign flipped",
     ),
     Mutant(
         "task-pd-damping-sign",
         "drake_control/controllers/task.py",
-        "f = self.kp * self._pose_error(context, x) - self.kd * (J @ v)\n"
+        "f = kp * self._pose_error(context, x) - kd * (J @ v)\n"
         "        return J.T @ f + self._gravity()",
-        "f = self.kp * self._pose_error(context, x) + self.kd * (J @ v)\n"
+        "f = kp * self._pose_error(context, x) + kd * (J @ v)\n"
         "        return J.T @ f + self._gravity()",
         "7.29 as printed (positive velocity feedback)",
     ),
