@@ -175,16 +175,9 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None, input
     q0, home_q, references = _references(parts)
     parts.plant.SetDefaultPositions(parts.robot, q0)  # the start state: the default context
     law = LawSetup(config, parts.model, parts.task, q0, home_q, spec.force_loop is not None)
-    builder, plant = parts.builder, parts.plant
-    controller = spec.make(law)
-    live = parts.live
-    if live is not None and live.gain_scale is not None:
-        controller.DeclareGainScaleInputPort()
-    controller = builder.AddNamedSystem(config.controller, controller)
-    if live is not None and live.gain_scale is not None:
-        builder.Connect(live.gain_scale, controller.get_input_port_gain_scale())
+    builder, plant, live = parts.builder, parts.plant, parts.live
+    controller = _add_controller(parts, spec.make(law))
     state = plant.get_state_output_port(parts.robot)
-    builder.Connect(state, controller.get_input_port_estimated_state())
     contact = _ground_truth(parts)
     sensor = admittance = approach = None
     if spec.force_loop:
@@ -220,6 +213,20 @@ def build_scenario(config: ScenarioConfig, meshcat: Meshcat | None = None, input
         surface=parts.surface,
         live=None if live is None else live.inputs,
     )
+
+
+def _add_controller(parts: _Parts, controller: LeafSystem) -> LeafSystem:
+    """The law, its state from the plant, and its gains' live scale where the
+    session has one."""
+    scale = None if parts.live is None else parts.live.gain_scale
+    if scale is not None:
+        controller.DeclareGainScaleInputPort()
+    controller = parts.builder.AddNamedSystem(parts.config.controller, controller)
+    if scale is not None:
+        parts.builder.Connect(scale, controller.get_input_port_gain_scale())
+    state = parts.plant.get_state_output_port(parts.robot)
+    parts.builder.Connect(state, controller.get_input_port_estimated_state())
+    return controller
 
 
 def _scene(config: ScenarioConfig, spec: ScenarioSpec, inputs) -> _Parts:
@@ -580,28 +587,13 @@ def _add_force_loop(parts: _Parts, controller, path: TaskTrajectorySource, conta
             period=0.0 if config.force.continuous else config.time_step,
         ),
     )
-    live = parts.live
-    approach = builder.AddNamedSystem(
-        "approach",
-        ContactApproach(
-            m, approach_design(parts, q0), config.time_step, axis=axis, live=live is not None
-        ),
-    )
-    if live is not None:
-        builder.Connect(live.approach, approach.get_input_port_live())
+    approach = _add_approach(parts, q0, m, axis)
     measured = to_surface.get_output_port()
     builder.Connect(measured, approach.get_input_port_measured_force())
-    if config.force.deadband > 0:
-        band = builder.AddNamedSystem(
-            "force_deadband",
-            ForceDeadband(m, config.force.deadband, selection=selection, period=config.time_step),
-        )
-        builder.Connect(measured, band.get_input_port_measured_force())
-        builder.Connect(
-            approach.get_output_port_desired_force(), band.get_input_port_desired_force()
-        )
-        measured = band.get_output_port()
-    builder.Connect(measured, admittance.get_input_port_measured_force())
+    builder.Connect(
+        _admittance_reading(parts, measured, approach, selection),
+        admittance.get_input_port_measured_force(),
+    )
     builder.Connect(
         approach.get_output_port_desired_force(), admittance.get_input_port_desired_force()
     )
@@ -623,6 +615,37 @@ def _add_force_loop(parts: _Parts, controller, path: TaskTrajectorySource, conta
     parts.log("force_measured", sensor.get_output_port_measured_force())
     parts.log("force_desired", desired_force.get_output_port())
     return sensor, admittance, approach
+
+
+def _add_approach(parts: _Parts, q0, m: int, axis: int) -> ContactApproach:
+    """The approach (`approach_design`), with its live input in a live session."""
+    config, live = parts.config, parts.live
+    approach = parts.builder.AddNamedSystem(
+        "approach",
+        ContactApproach(
+            m, approach_design(parts, q0), config.time_step, axis=axis, live=live is not None
+        ),
+    )
+    if live is not None:
+        parts.builder.Connect(live.approach, approach.get_input_port_live())
+    return approach
+
+
+def _admittance_reading(parts: _Parts, measured: OutputPort, approach, selection) -> OutputPort:
+    """The reading the admittance takes: `measured`, or where `force.deadband`
+    is set, its play about the approach's force reference (`ForceDeadband`)."""
+    config, builder = parts.config, parts.builder
+    if config.force.deadband <= 0:
+        return measured
+    band = builder.AddNamedSystem(
+        "force_deadband",
+        ForceDeadband(
+            selection.size, config.force.deadband, selection=selection, period=config.time_step
+        ),
+    )
+    builder.Connect(measured, band.get_input_port_measured_force())
+    builder.Connect(approach.get_output_port_desired_force(), band.get_input_port_desired_force())
+    return band.get_output_port()
 
 
 def _contact_offset(builder: DiagramBuilder, admittance, approach, to_task: np.ndarray):
