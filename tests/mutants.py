@@ -39,12 +39,13 @@ SUITE = [
     "tests/test_joint_control.py",
     "tests/test_task_control.py",
     "tests/test_force_control.py",
+    "tests/test_contact_transitions.py",
     "tests/test_analysis.py",
     "tests/test_modes.py",
     "tests/test_robustness.py",
 ]
 """The fast tests run against each mutant (the laws', the sensor's, the force
-loop's and the analysis's)."""
+loop's, the first contact's and the analysis's)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -159,6 +160,13 @@ MUTANTS = [
         "for quantity, adder in zip(self._QUANTITIES, adders[::-1], strict=True):\n"
         "            builder.ExportOutput(",
         "7.50's sums on the wrong outputs (x_r is the sum of the accelerations)",
+    ),
+    Mutant(
+        "approach-sudden-brake",
+        "drake_control/controllers/approach.py",
+        "BRAKE_RISE = 0.005",
+        "BRAKE_RISE = 0.001",
+        "the approach's braking at full deceleration within one step (a sudden stop)",
     ),
     Mutant(
         "analysis-damping-ratio-sign",

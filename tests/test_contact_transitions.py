@@ -213,3 +213,35 @@ def test_a_normal_outside_a_planar_task_is_refused():
     config = load_scenario("force-direct", robot="planar2", **{"wall.normal": [0, 1, 0]})
     with pytest.raises(InputError, match="does not lie in the span of the task's position axes"):
         build_scenario(config)
+
+
+@pytest.mark.parametrize("robot", ["arm6", "planar2"])
+def test_the_first_contacts_torque_steps_are_those_of_the_braking_rise(robot):
+    """At contact the approach brakes at a_b, its deceleration rising over
+    BRAKE_RISE. 7.40's y = x''_r + Kd (x'_r - x') + Kp (x_r - x) then moves a
+    step by at most a_b T / BRAKE_RISE (the jerk-limited deceleration) +
+    Kd a_b T (the reference's speed) + Kp v_a T (its position) along n, and
+    asks the torque J^T Lambda n of each unit of it: no torque moves by more
+    a step around the first contact (a sudden stop moved them by all of
+    J^T Lambda n a_b at once: 14.7 N m on arm6); 10 % for the hand-over's
+    own force rise and the pose's change."""
+    from drake_control.controllers.gains import task_inertia_matrix
+    from drake_control.scenarios.builder import normal_slot
+
+    scenario = build_scenario(load_scenario("force-direct", robot=robot, duration=1.2))
+    result = simulate(scenario)
+    config, task = scenario.config, scenario.task
+    first = int(np.argmax(result.force_normal > 0))
+    around = slice(first - 20, first + 60)
+    q = result.q[first]
+    n = np.zeros(task.num_axes)
+    n[normal_slot(task)] = 1.0  # the default wall: n = +x, the slot of x
+    J = task.pose_and_jacobian(q)[1]
+    slot, T, a_b = normal_slot(task), config.time_step, config.force.braking
+    kp, kd = scenario.controller.kp[slot], scenario.controller.kd[slot]
+    rise = 0.005  # the design's BRAKE_RISE, stated here: a sudden stop must fail
+    demand = a_b * T / rise + kd * a_b * T + kp * config.force.approach_speed * T
+    bound = np.abs(J.T @ task_inertia_matrix(task, q) @ n) * demand
+    steps = np.abs(np.diff(result.actuation[around], axis=0)).max(axis=0)
+    assert np.all(steps <= 1.1 * bound + 1e-3), (steps, bound)
+    assert steps.max() > 0.3 * bound.max(), "the braking must show in the steps"
