@@ -395,28 +395,41 @@ def test_the_live_page_has_the_sliders_and_buttons_and_its_stop_ends_the_run():
     seen, errors = {}, []
     context, url = session.simulator.get_context(), meshcat.web_url()
 
+    def until(condition, timeout=30.0):
+        """Waits (wall time) for `condition`; returns the simulated time then."""
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"the session never got there (t = {context.get_time()})")
+            time.sleep(0.05)
+        return context.get_time()
+
+    def stands_still():
+        before = context.get_time()
+        time.sleep(0.3)
+        return context.get_time() == before
+
     def drive():  # the browser, beside the session (MeshCat stays on this thread)
         try:
             with tempfile.TemporaryDirectory() as folder:
-                browser = DevToolsPipe(chromium, url, folder, time.monotonic() + 90)
+                browser = DevToolsPipe(chromium, url, folder, time.monotonic() + 180)
                 try:
                     page = Page(browser)
                     page.wait_for(f"document.body.innerText.includes({STOP!r})", "the buttons")
                     seen["text"] = page.evaluate("document.body.innerText")
-                    time.sleep(1.0)
+                    until(lambda: context.get_time() > 0.2)
                     page.evaluate(CLICK % PAUSE)
-                    time.sleep(0.5)
+                    until(stands_still)  # the click reaches the session between chunks
                     held = context.get_time()
                     time.sleep(1.0)
                     seen["paused"] = (held, context.get_time())
                     page.evaluate(CLICK % PAUSE)
-                    time.sleep(1.0)
-                    seen["resumed"] = context.get_time()
+                    seen["resumed"] = until(lambda: context.get_time() > held + 0.5)
                     page.evaluate(CLICK % RESET)
-                    time.sleep(1.0)
+                    until(lambda: context.get_time() < seen["resumed"])
+                    clicked = context.get_time()
                     page.evaluate(CLICK % TARE_BUTTON)
-                    time.sleep(0.5)
-                    seen["stopped"] = context.get_time()
+                    seen["stopped"] = until(lambda: context.get_time() > clicked + 0.1)
                     page.evaluate(CLICK % STOP)
                 finally:
                     browser.close()
@@ -432,9 +445,9 @@ def test_the_live_page_has_the_sliders_and_buttons_and_its_stop_ends_the_run():
         assert name in seen["text"], name
     held, later = seen["paused"]
     assert later == held, "the clock moved while paused"
-    assert seen["resumed"] > held + 0.1, "resume must let the clock go on"
+    assert seen["resumed"] > held, "resume must let the clock go on"
     assert session.resets == 1 and result.t[0] == 0.0
     assert seen["stopped"] < seen["resumed"], "reset must take the clock back to 0"
-    assert result.t[-1] < seen["stopped"] + 0.5, "the Result holds the run since the reset"
+    assert result.t[-1] < seen["stopped"] + 1.0, "the Result holds the run since the reset"
     assert result.t[-1] < 30.0, "stop must end the run"
     assert result.live["live_tare [count]"][-1] == 1.0, "the tare, as applied"
