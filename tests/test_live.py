@@ -451,3 +451,35 @@ def test_the_live_page_has_the_sliders_and_buttons_and_its_stop_ends_the_run():
     assert result.t[-1] < seen["stopped"] + 1.0, "the Result holds the run since the reset"
     assert result.t[-1] < 30.0, "stop must end the run"
     assert result.live["live_tare [count]"][-1] == 1.0, "the tare, as applied"
+
+
+def test_ctrl_c_ends_a_live_session_as_stop_does_and_keeps_its_log(tmp_path):
+    """SIGINT to `drake-control live` (Ctrl-C on a terminal): the session ends,
+    exit 0, the metrics are printed and the CSV of the run so far written."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    path = tmp_path / "interrupted.csv"
+    argv = ["live", "force-direct", "--duration", "60", "--csv", str(path)]
+    process = subprocess.Popen(
+        [sys.executable, "-m", "drake_control.cli", *argv],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while "Live:" not in (line := process.stdout.readline()):
+            assert line and time.monotonic() < deadline, "the session never started"
+        time.sleep(2.0)
+        process.send_signal(signal.SIGINT)
+        out, err = process.communicate(timeout=120)
+    finally:
+        process.kill()
+    assert process.returncode == 0, err
+    assert "steady_contact_force_N" in out and path.exists()
+    t = np.loadtxt(path, delimiter=",", skiprows=1, usecols=0)
+    assert 0.5 < t[-1] < 60.0, "the run so far, not the whole duration"

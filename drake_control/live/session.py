@@ -87,8 +87,8 @@ class LiveSession:
         progress: Callable[[float, float, float], None] | None = None,
     ) -> Result:
         """Runs for `duration` [s] of simulated time (the config's where None)
-        at real time, or until stop is clicked; returns the Result since the
-        last reset.
+        at real time, or until stop is clicked (or Ctrl-C); returns the Result
+        since the last reset.
 
         Raises:
             SimulationDiverged: as `simulate`.
@@ -117,6 +117,8 @@ class LiveSession:
                     reported = context.get_time()
                     rate = simulator.get_actual_realtime_rate()
                     progress(reported, duration, rate)
+        except KeyboardInterrupt:
+            pass  # Ctrl-C ends the session as stop does: its Result is kept
         except (InputError, RuntimeError) as error:
             failure = diverged(scenario, check, context, error)
             if failure is error:
