@@ -141,6 +141,8 @@ def _broken_links(path: Path) -> list[str]:
             continue
         file, _, anchor = target.partition("#")
         linked = (path.parent / file).resolve() if file else path
+        if linked.parent == DOCS / "notebooks":  # the docs build copies notebooks/ there
+            linked = ROOT / "notebooks" / linked.name
         if not linked.exists():
             broken.append(target)
         elif anchor and linked.suffix == ".md":
