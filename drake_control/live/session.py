@@ -11,7 +11,10 @@ the live inputs as applied (``Result.live``): its CSV replays the session
 
 from __future__ import annotations
 
+import contextlib
 import math
+import signal
+import threading
 import time
 from collections.abc import Callable
 
@@ -30,6 +33,22 @@ CHUNK = 0.05
 
 PAUSE_POLL = 0.05
 """[s] of wall time between two looks at the buttons while paused."""
+
+
+@contextlib.contextmanager
+def _interrupt_as_stop(interrupted: list):
+    """Ctrl-C (SIGINT) as the stop button while a session runs: it is noted
+    in `interrupted` and the session ends between chunks, its state and its
+    logs whole (an interrupt inside a step would leave them half-written).
+    Only on the main thread, where Python's signal handlers run."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, lambda *_: interrupted.append(True))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 class LiveSession:
@@ -51,6 +70,7 @@ class LiveSession:
         self.resets = 0
         self.paused_time = 0.0
         """[s] of wall time spent paused."""
+        self._interrupted: list = []
 
     def _clicked(self, button: str) -> bool:
         """Whether `button` was clicked since the last look (each click once)."""
@@ -73,7 +93,7 @@ class LiveSession:
         since = time.perf_counter()
         try:
             while not self._clicked(PAUSE):
-                if self._clicked(STOP):
+                if self._clicked(STOP) or self._interrupted:
                     return False
                 time.sleep(PAUSE_POLL)
         finally:
@@ -101,24 +121,26 @@ class LiveSession:
         check = HealthCheck(scenario)
         simulator.Initialize()
         start, reported = time.perf_counter(), 0.0
+        self._interrupted = interrupted = []
         try:
-            while context.get_time() < duration - 1e-9:
-                if self._clicked(STOP) or (self._clicked(PAUSE) and not self._paused()):
-                    break
-                if self._clicked(RESET):
-                    self._reset()
-                    start, self.paused_time = time.perf_counter(), 0.0
-                chunks = math.floor(context.get_time() / CHUNK + 1e-9) + 1
-                simulator.AdvanceTo(min(round(chunks * CHUNK, 12), duration))
-                problem = check(context)
-                if problem:
-                    raise RuntimeError(problem)
-                if progress is not None and context.get_time() >= reported + 1.0 - 1e-9:
-                    reported = context.get_time()
-                    rate = simulator.get_actual_realtime_rate()
-                    progress(reported, duration, rate)
-        except KeyboardInterrupt:
-            pass  # Ctrl-C ends the session as stop does: its Result is kept
+            with _interrupt_as_stop(interrupted):
+                while context.get_time() < duration - 1e-9:
+                    if interrupted or self._clicked(STOP):
+                        break
+                    if self._clicked(PAUSE) and not self._paused():
+                        break
+                    if self._clicked(RESET):
+                        self._reset()
+                        start, self.paused_time = time.perf_counter(), 0.0
+                    chunks = math.floor(context.get_time() / CHUNK + 1e-9) + 1
+                    simulator.AdvanceTo(min(round(chunks * CHUNK, 12), duration))
+                    problem = check(context)
+                    if problem:
+                        raise RuntimeError(problem)
+                    if progress is not None and context.get_time() >= reported + 1.0 - 1e-9:
+                        reported = context.get_time()
+                        rate = simulator.get_actual_realtime_rate()
+                        progress(reported, duration, rate)
         except (InputError, RuntimeError) as error:
             failure = diverged(scenario, check, context, error)
             if failure is error:
