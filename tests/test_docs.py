@@ -55,12 +55,11 @@ def test_no_file_cites_design_md():
     files = subprocess.run(
         ["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True
     ).stdout.split()
+    retired = "DESIGN" + ".md"  # spelled in two parts: this file does not cite it either
     citing = [
         name
         for name in files
-        if name != "tests/test_docs.py"
-        and (ROOT / name).is_file()
-        and "DESIGN.md" in (ROOT / name).read_text(errors="replace")
+        if (ROOT / name).is_file() and retired in (ROOT / name).read_text(errors="replace")
     ]
     assert citing == []
 

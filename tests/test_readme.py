@@ -173,12 +173,9 @@ def test_links_are_relative_and_true(path: Path):
         assert external == ["https://drake.mit.edu"]
 
 
-def test_nothing_cites_design_md():
-    """The project stands alone: its design facts are docs/design-facts.md."""
-    files = [ROOT / "README.md", *sorted((ROOT / "notebooks").glob("*.ipynb"))]
-    files += [path for path in [ROOT / "CHANGELOG.md"] if path.exists()]
-    retired = "DESIGN" + ".md"  # spelled in two parts: this file does not cite it either
-    assert [str(p.relative_to(ROOT)) for p in files if retired in p.read_text()] == []
+def test_the_design_facts_page_has_what_the_browser_tests_cite():
+    """The project stands alone (tests/test_docs.py: no file cites a design
+    document outside it); its design facts are docs/design-facts.md."""
     assert "## Rendering the MeshCat page headless" in _page("design-facts.md")
 
 
