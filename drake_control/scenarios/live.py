@@ -30,6 +30,7 @@ import numpy as np
 from pydrake.symbolic import Variable, cos, sin
 from pydrake.symbolic import max as symbolic_max
 from pydrake.symbolic import min as symbolic_min
+from pydrake.systems.analysis import DiscreteTimeApproximation
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem, OutputPort
 from pydrake.systems.primitives import (
     AffineSystem,
@@ -338,47 +339,15 @@ def smoothing_filter(initial: np.ndarray, settling_time: float, step: float) -> 
     initial = np.asarray(initial, float)
     k = initial.size
     w = SETTLING / settling_time
-    # The continuous system per channel, x = [y, y'], and its exact step.
-    A = np.array([[0.0, 1.0], [-(w**2), -2.0 * w]])
-    B = np.array([[0.0], [w**2]])
-    Ad, Bd = _exact_step(A, B, step)
-    eye = np.eye(k)
-    state = np.kron(eye, np.eye(2))
-    system = LinearSystem(
-        np.kron(eye, Ad),
-        np.kron(eye, Bd),
-        _output_order(k) @ state,
-        np.zeros((2 * k, k)),
-        time_period=step,
-    )
-    system.configure_default_state(np.column_stack([initial, np.zeros(k)]).reshape(-1))
+    # x = [y; y'] (k channels each), and the exact step of x' = A x + B u for
+    # u held over a step (Drake's zero-order-hold discretization).
+    zero, eye = np.zeros((k, k)), np.eye(k)
+    A = np.block([[zero, eye], [-(w**2) * eye, -2.0 * w * eye]])
+    B = np.vstack([zero, w**2 * eye])
+    continuous = LinearSystem(A, B, np.eye(2 * k), np.zeros((2 * k, k)))
+    system = DiscreteTimeApproximation(continuous, step)
+    system.configure_default_state(np.concatenate([initial, np.zeros(k)]))
     return system
-
-
-def _exact_step(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """(e^(A h), int_0^h e^(A s) ds B), by the matrix exponential of the
-    augmented matrix [[A, B], [0, 0]] h (scaling and squaring of its series)."""
-    n, m = B.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n], M[:n, n:] = A * h, B * h
-    squarings = max(0, int(np.ceil(np.log2(max(np.abs(M).sum(axis=1).max(), 1e-300)))) + 1)
-    M /= 2.0**squarings
-    E, term = np.eye(n + m), np.eye(n + m)
-    for i in range(1, 20):
-        term = term @ M / i
-        E = E + term
-    for _ in range(squarings):
-        E = E @ E
-    return E[:n, :n], E[:n, n:]
-
-
-def _output_order(k: int) -> np.ndarray:
-    """The permutation from the state [y_1, y'_1, ..., y_k, y'_k] to [y; y']."""
-    P = np.zeros((2 * k, 2 * k))
-    for i in range(k):
-        P[i, 2 * i] = 1.0
-        P[k + i, 2 * i + 1] = 1.0
-    return P
 
 
 @dataclasses.dataclass
